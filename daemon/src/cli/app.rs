@@ -1,0 +1,245 @@
+//! The `hapticd` command line: one binary, subcommands (SPEC §12). The binary's
+//! `main` is only a call of [`main`] here, so the end-to-end tests run exactly this.
+
+use super::{check_config, geometry};
+use crate::collision::Twist;
+use crate::config::{BearingMode, Config, ModelKind};
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use nalgebra::Point2;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Obstacle feedback for teleoperated mobile robots.
+#[derive(Parser)]
+#[command(name = "hapticd", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Query the collision models; prints one JSON object.
+    Geometry {
+        /// Platform configuration to use (default: the built-in thesis platform).
+        #[arg(long, global = true)]
+        config: Option<PathBuf>,
+        #[command(subcommand)]
+        query: GeometryQuery,
+    },
+    /// Validate a configuration file and print the effective configuration; exit 2
+    /// with every bad key when it is invalid.
+    CheckConfig {
+        /// The file to check.
+        file: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModelArg {
+    Thesis,
+    Exact,
+}
+
+impl From<ModelArg> for ModelKind {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::Thesis => ModelKind::Thesis,
+            ModelArg::Exact => ModelKind::Exact,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BearingArg {
+    Axis,
+    #[value(name = "worst_case")]
+    WorstCase,
+}
+
+#[derive(Args)]
+#[command(group = clap::ArgGroup::new("motion").required(true).multiple(true))]
+struct Motion {
+    /// Forward speed (m/s).
+    #[arg(long, allow_negative_numbers = true, group = "motion")]
+    vx: Option<f64>,
+    /// Yaw rate, counter-clockwise (rad/s).
+    #[arg(long, allow_negative_numbers = true, requires = "vx")]
+    wz: Option<f64>,
+    /// Thesis only: radius of motion (m), instead of --vx/--wz.
+    #[arg(long, group = "motion", conflicts_with_all = ["vx", "wz"], requires = "quadrant")]
+    rcor: Option<f64>,
+    /// Thesis only: quadrant of motion, 1 to 4, with --rcor.
+    #[arg(long, requires = "rcor")]
+    quadrant: Option<u8>,
+    /// Exact only: sideways speed (m/s).
+    #[arg(long, allow_negative_numbers = true)]
+    vy: Option<f64>,
+    /// Exact only: warning time (s); default from the configuration.
+    #[arg(long)]
+    horizon: Option<f64>,
+}
+
+#[derive(Subcommand)]
+enum GeometryQuery {
+    /// The thesis's collision area for a motion.
+    Area {
+        #[arg(long, value_enum)]
+        model: ModelArg,
+        #[command(flatten)]
+        motion: Motion,
+    },
+    /// How a model judges one obstacle point.
+    Point {
+        #[arg(long, value_enum)]
+        model: ModelArg,
+        #[command(flatten)]
+        motion: Motion,
+        /// The obstacle point, X,Y in the base frame (m).
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        at: Point2<f64>,
+    },
+    /// One reading of one sensor, placed in its beam and judged.
+    Reading {
+        /// Sensor number, 1 to 12.
+        #[arg(long)]
+        sensor: u8,
+        /// Measured range (m).
+        #[arg(long)]
+        range: f64,
+        /// Forward speed (m/s).
+        #[arg(long, allow_negative_numbers = true)]
+        vx: f64,
+        /// Yaw rate (rad/s).
+        #[arg(long, allow_negative_numbers = true)]
+        wz: f64,
+        /// Sideways speed (m/s); the exact model uses it.
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+        vy: f64,
+        /// Where in the beam the obstacle is assumed (default: the configuration's).
+        #[arg(long, value_enum)]
+        bearing: Option<BearingArg>,
+        /// Collision model (default: the configuration's).
+        #[arg(long, value_enum)]
+        model: Option<ModelArg>,
+    },
+}
+
+fn parse_point(s: &str) -> Result<Point2<f64>, String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected X,Y, got {s:?}"))?;
+    let parse = |v: &str| v.trim().parse::<f64>().map_err(|e| format!("{v:?}: {e}"));
+    Ok(Point2::new(parse(x)?, parse(y)?))
+}
+
+fn thesis_motion(m: &Motion) -> anyhow::Result<geometry::ThesisMotion> {
+    match (m.vx, m.wz, m.rcor, m.quadrant) {
+        (Some(vx), Some(wz), None, None) => Ok(geometry::ThesisMotion::Twist { vx, wz }),
+        (None, None, Some(r_cor), Some(quadrant)) => {
+            Ok(geometry::ThesisMotion::Radius { r_cor, quadrant })
+        }
+        _ => anyhow::bail!("the thesis model takes --vx V --wz W, or --rcor R --quadrant Q"),
+    }
+}
+
+fn exact_twist(m: &Motion) -> anyhow::Result<Twist> {
+    match (m.vx, m.wz, m.rcor) {
+        (Some(vx), Some(wz), None) => Ok(Twist::new(vx, m.vy.unwrap_or(0.0), wz)),
+        _ => anyhow::bail!("the exact model takes --vx V --wz W [--vy U] [--horizon S]"),
+    }
+}
+
+fn run_geometry(
+    config: Option<PathBuf>,
+    query: GeometryQuery,
+) -> anyhow::Result<serde_json::Value> {
+    let config = match &config {
+        Some(path) => {
+            Config::load(path).with_context(|| format!("configuration {}", path.display()))?
+        }
+        None => Config::default(),
+    };
+    let value = match query {
+        GeometryQuery::Area {
+            model: ModelArg::Thesis,
+            motion,
+        } => geometry::area(&config, thesis_motion(&motion)?)?,
+        GeometryQuery::Area {
+            model: ModelArg::Exact,
+            ..
+        } => {
+            anyhow::bail!(
+                "the collision area is the thesis model's; the exact model has no area (ask `geometry point`)"
+            )
+        }
+        GeometryQuery::Point {
+            model: ModelArg::Thesis,
+            motion,
+            at,
+        } => {
+            if motion.vy.is_some() || motion.horizon.is_some() {
+                anyhow::bail!("--vy and --horizon belong to the exact model");
+            }
+            geometry::thesis_point(&config, thesis_motion(&motion)?, at)?
+        }
+        GeometryQuery::Point {
+            model: ModelArg::Exact,
+            motion,
+            at,
+        } => geometry::exact_point(&config, exact_twist(&motion)?, motion.horizon, at)?,
+        GeometryQuery::Reading {
+            sensor,
+            range,
+            vx,
+            wz,
+            vy,
+            bearing,
+            model,
+        } => {
+            let bearing = match bearing {
+                None => config.collision.bearing,
+                Some(BearingArg::Axis) => BearingMode::Axis,
+                Some(BearingArg::WorstCase) => BearingMode::WorstCase,
+            };
+            let model = model.map_or(config.collision.model, ModelKind::from);
+            geometry::reading(
+                &config,
+                sensor,
+                range,
+                Twist::new(vx, vy, wz),
+                bearing,
+                model,
+            )?
+        }
+    };
+    Ok(value)
+}
+
+/// Parses the command line, runs the subcommand and returns its exit code.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Geometry { config, query } => match run_geometry(config, query) {
+            Ok(value) => {
+                println!("{value}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("hapticd geometry: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::CheckConfig { file } => match check_config::check(&file) {
+            Ok(text) => {
+                print!("{text}");
+                ExitCode::SUCCESS
+            }
+            Err(errors) => {
+                eprint!("{}", check_config::report(&file, &errors));
+                ExitCode::from(check_config::EXIT_INVALID_CONFIG as u8)
+            }
+        },
+    }
+}

@@ -1,0 +1,230 @@
+//! `config.toml`: the serde structures, their thesis-platform defaults, and the one
+//! validation pass that names every bad key and why it is bad.
+//!
+//! Loading never stops at the first problem: an unknown or mistyped key is recorded
+//! and taken out, the rest is parsed, and [`Config::validate`] adds every range error,
+//! so `hapticd check-config` can list them all at once.
+//!
+//! ```
+//! let config = hapticd::config::Config::from_toml_str("[haptics]\nlaw = \"staircase\"\n").unwrap();
+//! assert_eq!(config.platform.width, 0.566);
+//! ```
+
+mod collision;
+mod haptics;
+mod platform;
+mod validate;
+
+pub use collision::{BearingMode, CollisionConfig, ModelKind, RankBy};
+pub use haptics::{
+    ExponentialParams, HapticsConfig, IncreasingLinearParams, IncreasingLinearZone, LawKind,
+    LinearParams, MAX_ZONES, StaircaseParams, StaircaseZone,
+};
+pub use platform::{
+    BeamPattern, FiringGroup, MAX_SENSORS as MAX_SENSORS_IN_RING, PlatformConfig, SensorConfig,
+    SonarConfig,
+};
+pub use validate::{ConfigError, ConfigErrors, Validator};
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The whole configuration of hapticd.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Geometry and kinematics of the platform, and its sensor poses (SPEC §3).
+    pub platform: PlatformConfig,
+    /// The ultrasonic sensors' range limits and beam patterns (SPEC §4).
+    pub sonar: SonarConfig,
+    /// Which collision model and bearing are used (SPEC §7).
+    pub collision: CollisionConfig,
+    /// The force law and its shaping (SPEC §8).
+    pub haptics: HapticsConfig,
+}
+
+/// How many unknown or mistyped keys loading takes out before it gives up.
+const MAX_PARSE_ERRORS: usize = 64;
+
+impl Config {
+    /// Reads and validates a configuration file.
+    pub fn load(path: &Path) -> Result<Self, ConfigErrors> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            ConfigErrors::single(ConfigError::new(
+                "",
+                format!("cannot read {}: {e}", path.display()),
+            ))
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// Parses and validates a configuration from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigErrors> {
+        let mut value: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            ConfigErrors::single(ConfigError::new("", format!("not valid TOML: {e}")))
+        })?;
+        let mut errors = Vec::new();
+        let config = loop {
+            match serde_path_to_error::deserialize::<_, Config>(value.clone()) {
+                Ok(config) => break Some(config),
+                Err(e) => {
+                    let path = key_path(e.path());
+                    let reason = e.inner().to_string().trim().to_owned();
+                    let (key, removed) = remove_offending_key(&mut value, &path);
+                    errors.push(ConfigError::new(key, reason));
+                    if !removed || errors.len() >= MAX_PARSE_ERRORS {
+                        break None;
+                    }
+                }
+            }
+        };
+        if let Some(config) = &config {
+            errors.extend(config.validate());
+        }
+        match config {
+            Some(config) if errors.is_empty() => Ok(config),
+            _ => Err(ConfigErrors(errors)),
+        }
+    }
+
+    /// Checks every value against its allowed range and returns every violation.
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut v = Validator::default();
+        self.platform.validate(&mut v, "platform");
+        self.sonar.validate(&mut v, "sonar");
+        self.collision.validate(&mut v, "collision");
+        self.haptics.validate(&mut v, "haptics");
+        v.into_errors()
+    }
+
+    /// The effective configuration as TOML, defaults filled in.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print: {e}\n"))
+    }
+}
+
+/// One step of a key path: a table key or an array index.
+#[derive(Debug, Clone)]
+enum Segment {
+    Key(String),
+    Index(usize),
+}
+
+fn key_path(path: &serde_path_to_error::Path) -> Vec<Segment> {
+    use serde_path_to_error::Segment as S;
+    path.iter()
+        .filter_map(|s| match s {
+            S::Map { key } => Some(Segment::Key(key.clone())),
+            S::Seq { index } => Some(Segment::Index(*index)),
+            S::Enum { variant } => Some(Segment::Key(variant.clone())),
+            S::Unknown => None,
+        })
+        .collect()
+}
+
+fn render(path: &[Segment]) -> String {
+    let mut out = String::new();
+    for segment in path {
+        match segment {
+            Segment::Key(k) => {
+                if !out.is_empty() {
+                    out.push('.');
+                }
+                out.push_str(k);
+            }
+            Segment::Index(i) => out.push_str(&format!("[{i}]")),
+        }
+    }
+    out
+}
+
+/// Takes the key that made deserialisation fail out of the table, so that parsing can
+/// go on and report the next problem. Returns the full key name and whether anything
+/// was removed.
+///
+/// serde_path_to_error's path of an unknown field ends with the field itself.
+fn remove_offending_key(table: &mut toml::Table, path: &[Segment]) -> (String, bool) {
+    (render(path), remove_at(table, path))
+}
+
+fn remove_at(table: &mut toml::Table, path: &[Segment]) -> bool {
+    let Some((last, parents)) = path.split_last() else {
+        return false;
+    };
+    let mut node: &mut toml::Value = match parents.first() {
+        None => {
+            return match last {
+                Segment::Key(k) => table.remove(k).is_some(),
+                Segment::Index(_) => false,
+            };
+        }
+        Some(Segment::Key(k)) => match table.get_mut(k) {
+            Some(v) => v,
+            None => return false,
+        },
+        Some(Segment::Index(_)) => return false,
+    };
+    for segment in &parents[1..] {
+        let next = match (segment, node) {
+            (Segment::Key(k), toml::Value::Table(t)) => t.get_mut(k),
+            (Segment::Index(i), toml::Value::Array(a)) => a.get_mut(*i),
+            _ => None,
+        };
+        match next {
+            Some(n) => node = n,
+            None => return false,
+        }
+    }
+    match (last, node) {
+        (Segment::Key(k), toml::Value::Table(t)) => t.remove(k).is_some(),
+        (Segment::Index(i), toml::Value::Array(a)) if *i < a.len() => {
+            a.remove(*i);
+            true
+        }
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_gives_the_thesis_platform() {
+        let config = Config::from_toml_str("").unwrap();
+        assert_eq!(config, Config::default());
+        assert_eq!(config.platform.front, 0.293);
+        assert_eq!(config.platform.sensors.len(), 12);
+    }
+
+    #[test]
+    fn shipped_config_is_valid_and_equals_the_defaults() {
+        let text = include_str!("../../../config.toml");
+        let config = Config::from_toml_str(text).unwrap();
+        assert_eq!(config, Config::default());
+    }
+
+    #[test]
+    fn every_problem_is_named() {
+        let text = "bogus = 1\n[platform]\nwidth = -0.5\nwheel = 3\n[haptics.linear]\nk = nan\n";
+        let errors = Config::from_toml_str(text).unwrap_err();
+        let keys: Vec<&str> = errors.0.iter().map(|e| e.key.as_str()).collect();
+        assert!(keys.contains(&"bogus"), "{errors}");
+        assert!(keys.contains(&"platform.wheel"), "{errors}");
+        assert!(keys.contains(&"platform.width"), "{errors}");
+        assert!(keys.contains(&"haptics.linear.k"), "{errors}");
+    }
+
+    #[test]
+    fn a_mistyped_value_names_its_key() {
+        let errors = Config::from_toml_str("[collision]\nmodel = \"psychic\"\n").unwrap_err();
+        assert_eq!(errors.0[0].key, "collision.model", "{errors}");
+    }
+
+    #[test]
+    fn effective_config_round_trips() {
+        let config = Config::default();
+        let again = Config::from_toml_str(&config.to_toml_string()).unwrap();
+        assert_eq!(config, again);
+    }
+}

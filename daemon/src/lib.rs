@@ -1,0 +1,17 @@
+//! hapticd: obstacle feedback for teleoperated mobile robots.
+//!
+//! The data flows through the modules in this order:
+//! - [`config`]: `config.toml`, validated;
+//! - [`platform`]: the footprint and the sensor poses;
+//! - [`collision`]: which obstacles are in the path, how far, and the threat;
+//! - [`haptics`]: the force law and its shaping.
+//!
+//! [`cli`] holds the subcommands that query these from the command line.
+
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod collision;
+pub mod config;
+pub mod haptics;
+pub mod platform;
