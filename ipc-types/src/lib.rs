@@ -7,3 +7,4 @@
 #![warn(missing_docs)]
 
 pub mod force;
+pub mod wire;
