@@ -15,3 +15,5 @@ pub mod collision;
 pub mod config;
 pub mod haptics;
 pub mod platform;
+pub mod telemetry;
+pub mod time;

@@ -1,4 +1,49 @@
-//! Identifiers carried by every force sample: which law produced it, and its flags.
+//! `hapticd/force`: the force sample published at 1 kHz, which law produced it, and
+//! its flags (SPEC §9).
+
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+
+/// One force command for the haptic device, published once per tick of the loop.
+///
+/// With no threat the force is zero, `NO_THREAT` is set and the threat fields are 0.
+/// No field is ever NaN.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hapticd::ForceSample")]
+pub struct ForceSample {
+    /// Sample number, contiguous from 1 while the daemon runs.
+    pub seq: u64,
+    /// When the sample was made (CLOCK_MONOTONIC ns).
+    pub stamp_ns: u64,
+    /// Force in the device frame (N).
+    pub force_n: [f32; 3],
+    /// Magnitude of the force (N), after shaping.
+    pub magnitude_n: f32,
+    /// Path length to the threat, predicted to `stamp_ns` (m).
+    pub path_length_m: f32,
+    /// Time to collision with the threat (s).
+    pub ttc_s: f32,
+    /// Speed at which the threat approaches (m/s).
+    pub approach_speed_mps: f32,
+    /// Sensor the threat was seen by, 1 to 12, or 0 with no threat.
+    pub threat_sensor: u8,
+    /// The law that produced the force ([`LawId`] as `u8`).
+    pub law: u8,
+    /// [`flags`] bits.
+    pub flags: u16,
+    /// Sequence number of the range frame the threat came from.
+    pub range_seq: u32,
+    /// Arrival time of that range frame (CLOCK_MONOTONIC ns), or 0 before the first.
+    pub range_stamp_ns: u64,
+}
+
+impl ForceSample {
+    /// Whether a flag bit is set.
+    pub const fn has(&self, flag: u16) -> bool {
+        self.flags & flag != 0
+    }
+}
 
 /// The force law that produced a sample (`haptics.law` in `config.toml`).
 #[repr(u8)]
@@ -56,6 +101,14 @@ pub mod flags {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn force_sample_layout_is_pinned() {
+        // The driver process maps these bytes: a change of size or name is a protocol
+        // migration for every subscriber.
+        assert_eq!(core::mem::size_of::<ForceSample>(), 64);
+        assert_eq!(unsafe { ForceSample::type_name() }, "hapticd::ForceSample");
+    }
 
     #[test]
     fn law_ids_round_trip() {

@@ -1,10 +1,18 @@
 //! Types shared between `hapticd` and the processes that talk to it.
 //!
 //! This crate is a leaf: it depends on no other crate of the workspace, so the author
-//! of a haptic-device driver links only this. It holds the identifiers that appear in
-//! published samples. It does no I/O.
+//! of a haptic-device driver links only this. It holds:
+//! - the `#[repr(C)]` shared-memory payloads of the iceoryx2 services ([`force`],
+//!   [`obstacles`], [`stats`], [`twist`]) and their names ([`services`]);
+//! - the serial wire codec of the sensor ring's firmware ([`wire`]).
+//!
+//! It does no I/O.
 
 #![warn(missing_docs)]
 
 pub mod force;
+pub mod obstacles;
+pub mod services;
+pub mod stats;
+pub mod twist;
 pub mod wire;

@@ -29,6 +29,8 @@ pub struct HapticsConfig {
     pub slew: f64,
     /// Cross-fade when the law is swapped at run time (s).
     pub crossfade: f64,
+    /// Fade to zero when the ranges or the twist go stale (s).
+    pub fade: f64,
     /// Base frame to device frame, row-major 3×3; the force is `map · (−F·direction, 0)`.
     pub device_map: [[f64; 3]; 3],
     /// `[haptics.linear]`.
@@ -48,6 +50,7 @@ impl Default for HapticsConfig {
             f_max: 8.0,
             slew: 200.0,
             crossfade: 0.05,
+            fade: 0.2,
             device_map: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
             linear: LinearParams::default(),
             exponential: ExponentialParams::default(),
@@ -162,6 +165,7 @@ impl HapticsConfig {
         v.positive(format!("{key}.f_max"), self.f_max);
         v.positive(format!("{key}.slew"), self.slew);
         v.non_negative(format!("{key}.crossfade"), self.crossfade);
+        v.positive(format!("{key}.fade"), self.fade);
         for (r, row) in self.device_map.iter().enumerate() {
             for (c, value) in row.iter().enumerate() {
                 v.finite(format!("{key}.device_map[{r}][{c}]"), *value);

@@ -13,6 +13,7 @@
 mod collision;
 mod haptics;
 mod platform;
+mod runtime;
 mod validate;
 
 pub use collision::{BearingMode, CollisionConfig, ModelKind, RankBy};
@@ -23,6 +24,10 @@ pub use haptics::{
 pub use platform::{
     BeamPattern, FiringGroup, MAX_SENSORS as MAX_SENSORS_IN_RING, PlatformConfig, SensorConfig,
     SonarConfig,
+};
+pub use runtime::{
+    GROUP_COUNTS, IpcConfig, PerceptionConfig, RangeFilter, RangeSource, RtConfig, SerialConfig,
+    SourceConfig, TelemetryConfig, TwistSource,
 };
 pub use validate::{ConfigError, ConfigErrors, Validator};
 
@@ -41,6 +46,18 @@ pub struct Config {
     pub collision: CollisionConfig,
     /// The force law and its shaping (SPEC §8).
     pub haptics: HapticsConfig,
+    /// Where ranges and twists come from.
+    pub source: SourceConfig,
+    /// The serial link to the firmware (SPEC §4).
+    pub serial: SerialConfig,
+    /// Staleness and filtering of the readings (SPEC §5).
+    pub perception: PerceptionConfig,
+    /// The real-time haptic loop (SPEC §8.3).
+    pub rt: RtConfig,
+    /// Loop statistics (SPEC §10).
+    pub telemetry: TelemetryConfig,
+    /// The iceoryx2 services (SPEC §9).
+    pub ipc: IpcConfig,
 }
 
 /// How many unknown or mistyped keys loading takes out before it gives up.
@@ -94,6 +111,11 @@ impl Config {
         self.sonar.validate(&mut v, "sonar");
         self.collision.validate(&mut v, "collision");
         self.haptics.validate(&mut v, "haptics");
+        self.serial.validate(&mut v, "serial");
+        self.perception.validate(&mut v, "perception");
+        self.rt.validate(&mut v, "rt");
+        self.telemetry.validate(&mut v, "telemetry");
+        self.ipc.validate(&mut v, "ipc");
         v.into_errors()
     }
 

@@ -1,0 +1,233 @@
+//! The daemon's run-time sections: where ranges and twists come from, staleness and
+//! filtering, the real-time loop, telemetry and the iceoryx2 services (SPEC §5, §6,
+//! §8.3, §8.5, §9, §10).
+
+use super::Validator;
+use serde::{Deserialize, Serialize};
+
+/// `source.ranges`: where range frames come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RangeSource {
+    /// The Arduino ring on `[serial] port`.
+    Serial,
+}
+
+/// `source.twist`: where the platform's twist comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TwistSource {
+    /// The iceoryx2 service `<prefix>/twist`, published by the base controller.
+    Ipc,
+}
+
+/// `[source]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SourceConfig {
+    /// Where range frames come from.
+    pub ranges: RangeSource,
+    /// Where the twist comes from.
+    pub twist: TwistSource,
+}
+
+impl Default for SourceConfig {
+    fn default() -> Self {
+        Self {
+            ranges: RangeSource::Serial,
+            twist: TwistSource::Ipc,
+        }
+    }
+}
+
+/// `[serial]`: the link to the sensor ring's firmware.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SerialConfig {
+    /// Serial device of the Arduino Mega.
+    pub port: String,
+    /// Baud rate (8N1).
+    pub baud: u32,
+    /// Firing groups commanded when the link comes up: 1, 2, 3, 4, 6 or 12.
+    pub groups: u8,
+    /// First delay before reopening a lost port (s); doubles up to `reopen_max`.
+    pub reopen_min: f64,
+    /// Longest delay between reopen attempts (s).
+    pub reopen_max: f64,
+}
+
+impl Default for SerialConfig {
+    fn default() -> Self {
+        Self {
+            port: "/dev/ttyACM0".into(),
+            baud: 115_200,
+            groups: 2,
+            reopen_min: 0.1,
+            reopen_max: 2.0,
+        }
+    }
+}
+
+/// `perception.filter`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RangeFilter {
+    /// Every reading as it comes.
+    None,
+    /// The median of each sensor's last three readings.
+    Median3,
+}
+
+/// `[perception]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerceptionConfig {
+    /// Readings and twists older than this are stale (s).
+    pub stale_after: f64,
+    /// Per-sensor filtering of the readings.
+    pub filter: RangeFilter,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            stale_after: 0.3,
+            filter: RangeFilter::None,
+        }
+    }
+}
+
+/// `[rt]`: the 1 kHz haptic loop's thread.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RtConfig {
+    /// Loop rate (Hz).
+    pub rate_hz: f64,
+    /// SCHED_FIFO priority, 1 to 99; 0 keeps the normal scheduler.
+    pub priority: u8,
+    /// CPU to pin the loop to; absent: no pinning.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    /// Lock all memory (`mlockall`) so the loop never page-faults.
+    pub lock_memory: bool,
+}
+
+impl Default for RtConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            priority: 80,
+            cpu: None,
+            lock_memory: true,
+        }
+    }
+}
+
+/// `[telemetry]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TelemetryConfig {
+    /// Interval of the one-line report and of `<prefix>/stats` (s).
+    pub report_every: f64,
+}
+
+impl Default for TelemetryConfig {
+    fn default() -> Self {
+        Self { report_every: 1.0 }
+    }
+}
+
+/// `[ipc]`: the iceoryx2 services.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IpcConfig {
+    /// Service names are `<prefix>/force`, `<prefix>/obstacles`, `<prefix>/stats` and
+    /// `<prefix>/twist`.
+    pub prefix: String,
+    /// The reference driver commands zero force when no fresh sample came for this
+    /// long (s).
+    pub driver_timeout: f64,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self {
+            prefix: "hapticd".into(),
+            driver_timeout: 0.01,
+        }
+    }
+}
+
+/// Firing-group counts the firmware supports.
+pub const GROUP_COUNTS: [u8; 6] = [1, 2, 3, 4, 6, 12];
+
+impl SerialConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        if self.port.is_empty() {
+            v.error(format!("{key}.port"), "must name a serial device");
+        }
+        if self.baud == 0 {
+            v.error(format!("{key}.baud"), "must be > 0");
+        }
+        if !GROUP_COUNTS.contains(&self.groups) {
+            v.error(
+                format!("{key}.groups"),
+                format!("must be one of 1, 2, 3, 4, 6, 12 (got {})", self.groups),
+            );
+        }
+        v.positive(format!("{key}.reopen_min"), self.reopen_min);
+        v.positive(format!("{key}.reopen_max"), self.reopen_max);
+        if self.reopen_max < self.reopen_min {
+            v.error(
+                format!("{key}.reopen_max"),
+                format!("must be at least serial.reopen_min ({})", self.reopen_min),
+            );
+        }
+    }
+}
+
+impl PerceptionConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        v.positive(format!("{key}.stale_after"), self.stale_after);
+    }
+}
+
+impl RtConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        v.within(format!("{key}.rate_hz"), self.rate_hz, 10.0..=10_000.0);
+        if self.priority > 99 {
+            v.error(
+                format!("{key}.priority"),
+                format!("must be 0 to 99 (got {})", self.priority),
+            );
+        }
+    }
+
+    /// The loop period (ns).
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz).round() as u64
+    }
+}
+
+impl TelemetryConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        v.within(format!("{key}.report_every"), self.report_every, 0.05..=3600.0);
+    }
+}
+
+impl IpcConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        let ok = !self.prefix.is_empty()
+            && self
+                .prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./".contains(c));
+        if !ok {
+            v.error(
+                format!("{key}.prefix"),
+                format!("must be non-empty ASCII letters, digits, - _ . / (got {:?})", self.prefix),
+            );
+        }
+        v.positive(format!("{key}.driver_timeout"), self.driver_timeout);
+    }
+}

@@ -1,0 +1,64 @@
+//! Service names and the quality of service every opener must agree on (SPEC §9).
+//!
+//! Every name is `<prefix>/<service>`; the prefix (`ipc.prefix`, default `hapticd`)
+//! lets several daemons, or parallel tests, share one machine.
+
+/// The force samples, 1 kHz.
+pub const FORCE: &str = "force";
+/// Every obstacle, at frame rate.
+pub const OBSTACLES: &str = "obstacles";
+/// Loop statistics, once per report interval.
+pub const STATS: &str = "stats";
+/// The base controller's twist.
+pub const TWIST: &str = "twist";
+
+/// The default prefix.
+pub const DEFAULT_PREFIX: &str = "hapticd";
+
+/// The full name of a service under a prefix.
+pub fn name(prefix: &str, service: &str) -> String {
+    format!("{prefix}/{service}")
+}
+
+/// Settings of one publish-subscribe service. The first opener creates the service
+/// with them; later openers must ask for no more, so daemon and drivers use these.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    /// Samples a late subscriber receives at once.
+    pub history: usize,
+    /// Samples a subscriber can hold unread.
+    pub buffer: usize,
+    /// Publishers at most.
+    pub publishers: usize,
+    /// Subscribers at most.
+    pub subscribers: usize,
+    /// Nodes at most.
+    pub nodes: usize,
+}
+
+/// `force`: history 1, so a late driver gets the newest sample at once.
+pub const FORCE_QOS: Qos = Qos {
+    history: 1,
+    buffer: 8,
+    publishers: 1,
+    subscribers: 8,
+    nodes: 16,
+};
+/// `obstacles`.
+pub const OBSTACLES_QOS: Qos = Qos {
+    history: 1,
+    buffer: 4,
+    publishers: 1,
+    subscribers: 8,
+    nodes: 16,
+};
+/// `stats`.
+pub const STATS_QOS: Qos = OBSTACLES_QOS;
+/// `twist`: the base controller publishes; the daemon and viewers read.
+pub const TWIST_QOS: Qos = Qos {
+    history: 1,
+    buffer: 8,
+    publishers: 2,
+    subscribers: 8,
+    nodes: 16,
+};
