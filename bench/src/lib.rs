@@ -8,9 +8,5 @@ use hapticd::collision::bearing::Reading;
 /// nothing (beyond max range).
 pub fn cluttered_frame() -> [Reading; 12] {
     let ranges = [2.4, 3.1, 2.8, 1.9, 0.9, 1.2, 1.1, 1.6, 1.4, 0.8, 6.4, 2.2];
-    std::array::from_fn(|i| Reading {
-        sensor: i as u8 + 1,
-        range_m: ranges[i],
-        stamp_ns: 1_000_000 * i as u64,
-    })
+    std::array::from_fn(|i| Reading::new(i as u8 + 1, ranges[i], 1_000_000 * i as u64))
 }

@@ -17,7 +17,11 @@ pub fn monotonic_ns() -> u64 {
 
 /// Seconds to nanoseconds, saturating; negative or NaN gives 0.
 pub fn secs_to_ns(s: f64) -> u64 {
-    if s > 0.0 { (s * 1e9).min(u64::MAX as f64) as u64 } else { 0 }
+    if s > 0.0 {
+        (s * 1e9).min(u64::MAX as f64) as u64
+    } else {
+        0
+    }
 }
 
 #[cfg(test)]

@@ -83,11 +83,7 @@ fn an_obstacle_off_the_beam_axis_is_missed_by_axis_and_caught_by_worst_case() {
     let real = sensor.point_at(1.5, half);
     let real_hit = path.assess(real);
     assert!(real_hit.in_path);
-    let reading = Reading {
-        sensor: 7,
-        range_m: 1.5,
-        stamp_ns: 0,
-    };
+    let reading = Reading::new(7, 1.5, 0);
     let worst = BeamModel::from_config(&config);
     assert_eq!(worst.mode, BearingMode::WorstCase);
     let axis = BeamModel {

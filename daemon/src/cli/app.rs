@@ -1,7 +1,7 @@
 //! The `hapticd` command line: one binary, subcommands (SPEC §12). The binary's
 //! `main` is only a call of [`main`] here, so the end-to-end tests run exactly this.
 
-use super::{check_config, geometry};
+use super::{check_config, geometry, listen};
 use crate::collision::Twist;
 use crate::config::{BearingMode, Config, ModelKind};
 use anyhow::Context;
@@ -20,6 +20,40 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the daemon: serial ingest, collision, the 1 kHz haptic loop, iceoryx2 services.
+    Run {
+        /// The configuration file; watched, and reloaded on change or SIGHUP.
+        #[arg(long, default_value = "config.toml")]
+        config: PathBuf,
+        /// Write an HdrHistogram interval log of the latency histograms to FILE.
+        #[arg(long, value_name = "FILE")]
+        hgrm: Option<PathBuf>,
+    },
+    /// The reference driver: subscribe to the force samples, show them, and command
+    /// zero force when they stop (watchdog).
+    Listen {
+        /// Take prefix, domain and driver_timeout from this configuration.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Service prefix (default: the configuration's ipc.prefix).
+        #[arg(long)]
+        prefix: Option<String>,
+        /// iceoryx2 domain (default: the configuration's ipc.domain).
+        #[arg(long)]
+        domain: Option<String>,
+        /// Watchdog timeout in seconds (default: the configuration's ipc.driver_timeout).
+        #[arg(long)]
+        timeout: Option<f64>,
+        /// Print every sample and watchdog event as one JSON object per line.
+        #[arg(long)]
+        jsonl: bool,
+        /// Stop after this many samples.
+        #[arg(long)]
+        count: Option<u64>,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        duration: Option<f64>,
+    },
     /// Query the collision models; prints one JSON object.
     Geometry {
         /// Platform configuration to use (default: the built-in thesis platform).
@@ -217,10 +251,69 @@ fn run_geometry(
     Ok(value)
 }
 
+fn run_listen(
+    config: Option<PathBuf>,
+    prefix: Option<String>,
+    domain: Option<String>,
+    timeout: Option<f64>,
+    jsonl: bool,
+    count: Option<u64>,
+    duration: Option<f64>,
+) -> ExitCode {
+    let base = match &config {
+        Some(path) => match Config::load(path) {
+            Ok(c) => c,
+            Err(errors) => {
+                eprint!("{}", check_config::report(path, &errors));
+                return ExitCode::from(check_config::EXIT_INVALID_CONFIG as u8);
+            }
+        },
+        None => Config::default(),
+    };
+    crate::ipc::init_logging();
+    let options = listen::ListenOptions {
+        prefix: prefix.unwrap_or(base.ipc.prefix),
+        domain: domain.unwrap_or(base.ipc.domain),
+        driver_timeout: timeout.unwrap_or(base.ipc.driver_timeout),
+        output: if jsonl {
+            listen::Output::JsonLines
+        } else {
+            listen::Output::Live
+        },
+        count,
+        duration,
+    };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(signal, std::sync::Arc::clone(&stop)) {
+            eprintln!("hapticd listen: cannot handle signals: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    let mut device = listen::NullDevice::default();
+    match listen::listen(&options, &mut device, &stop) {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hapticd listen: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 /// Parses the command line, runs the subcommand and returns its exit code.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run { config, hgrm } => crate::run::run(&crate::run::RunOptions { config, hgrm }),
+        Command::Listen {
+            config,
+            prefix,
+            domain,
+            timeout,
+            jsonl,
+            count,
+            duration,
+        } => run_listen(config, prefix, domain, timeout, jsonl, count, duration),
         Command::Geometry { config, query } => match run_geometry(config, query) {
             Ok(value) => {
                 println!("{value}");

@@ -163,11 +163,7 @@ pub fn reading(
         ..BeamModel::from_config(config)
     };
     let path = Model::new(model, &platform).path(&twist);
-    let reading = Reading {
-        sensor,
-        range_m: finite("--range", range)?,
-        stamp_ns: 0,
-    };
+    let reading = Reading::new(sensor, finite("--range", range)?, 0);
     let o = beam.obstacle(&platform, &path, &reading, &[]);
     let a = o.map(|o| o.assessment).unwrap_or_default();
     Ok(json!({

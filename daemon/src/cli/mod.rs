@@ -4,3 +4,4 @@
 pub mod app;
 pub mod check_config;
 pub mod geometry;
+pub mod listen;

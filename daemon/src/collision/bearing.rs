@@ -9,7 +9,7 @@ use super::threat::outranks;
 use super::{Assessment, SweptPath};
 use crate::config::{BeamPattern, BearingMode, Config, RankBy};
 use crate::platform::{Platform, Sensor};
-use nalgebra::Point2;
+use nalgebra::{Isometry2, Point2};
 
 /// One range reading of one sensor.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,6 +20,21 @@ pub struct Reading {
     pub range_m: f64,
     /// When the reading was taken (CLOCK_MONOTONIC ns).
     pub stamp_ns: u64,
+    /// Carries points of the base frame at the reading's time into the current base
+    /// frame: the platform's own motion since then (dead reckoning, SPEC §5).
+    pub carried: Isometry2<f64>,
+}
+
+impl Reading {
+    /// A reading taken in the current base frame.
+    pub fn new(sensor: u8, range_m: f64, stamp_ns: u64) -> Self {
+        Self {
+            sensor,
+            range_m,
+            stamp_ns,
+            carried: Isometry2::identity(),
+        }
+    }
 }
 
 /// The obstacle behind one reading, judged against the path.
@@ -93,8 +108,9 @@ impl BeamModel {
         if !(d.is_finite() && d < self.max_range) {
             return None;
         }
+        let carried = reading.carried;
         if d <= self.min_range {
-            let point = sensor.point_at(sensor.exit_m + TOUCH_GAP, 0.0);
+            let point = carried * sensor.point_at(sensor.exit_m + TOUCH_GAP, 0.0);
             return Some(Obstacle {
                 reading: *reading,
                 point,
@@ -103,14 +119,14 @@ impl BeamModel {
             });
         }
         let judge = |point: Point2<f64>| (point, path.assess(point));
-        let axis = judge(sensor.point_at(d, 0.0));
+        let axis = judge(carried * sensor.point_at(d, 0.0));
         let (point, assessment) = match self.mode {
             BearingMode::Axis => axis,
             BearingMode::WorstCase => {
                 let n = self.arc_points + 2;
                 let step = 2.0 * self.half_angle / f64::from(n - 1);
                 let kept = (0..n)
-                    .map(|k| sensor.point_at(d, -self.half_angle + step * f64::from(k)))
+                    .map(|k| carried * sensor.point_at(d, -self.half_angle + step * f64::from(k)))
                     .filter(|&q| {
                         !(self.free_space_trim && self.heard_elsewhere(platform, sensor, q, others))
                     })
@@ -133,8 +149,9 @@ impl BeamModel {
         })
     }
 
-    /// Whether some other sensor would have heard an obstacle at `q`: it lies in that
-    /// sensor's pattern-A cone, nearer than its reading less the quantisation margin.
+    /// Whether some other sensor would have heard an obstacle at `q` (current frame):
+    /// it lies in that sensor's pattern-A cone as it was when it read, nearer than its
+    /// reading less the quantisation margin.
     fn heard_elsewhere(
         &self,
         platform: &Platform,
@@ -152,7 +169,7 @@ impl BeamModel {
             let Some(j) = platform.sensor(r.sensor) else {
                 return false;
             };
-            let to_q = q - j.mount();
+            let to_q = r.carried.inverse_transform_point(&q) - j.mount();
             let dist2 = to_q.norm_squared();
             let along = to_q.dot(&j.axis());
             dist2 < reach * reach && along >= 0.0 && along * along >= dist2 * cos2
@@ -176,11 +193,7 @@ mod tests {
     }
 
     fn reading(sensor: u8, range_m: f64) -> Reading {
-        Reading {
-            sensor,
-            range_m,
-            stamp_ns: 0,
-        }
+        Reading::new(sensor, range_m, 0)
     }
 
     #[test]

@@ -144,6 +144,10 @@ pub struct IpcConfig {
     /// Service names are `<prefix>/force`, `<prefix>/obstacles`, `<prefix>/stats` and
     /// `<prefix>/twist`.
     pub prefix: String,
+    /// iceoryx2 domain: the prefix of every shared-memory resource iceoryx2 makes.
+    /// Processes in different domains never see each other, not even for dead-node
+    /// clean-up; empty is iceoryx2's own default domain.
+    pub domain: String,
     /// The reference driver commands zero force when no fresh sample came for this
     /// long (s).
     pub driver_timeout: f64,
@@ -153,6 +157,7 @@ impl Default for IpcConfig {
     fn default() -> Self {
         Self {
             prefix: "hapticd".into(),
+            domain: String::new(),
             driver_timeout: 0.01,
         }
     }
@@ -211,7 +216,11 @@ impl RtConfig {
 
 impl TelemetryConfig {
     pub(super) fn validate(&self, v: &mut Validator, key: &str) {
-        v.within(format!("{key}.report_every"), self.report_every, 0.05..=3600.0);
+        v.within(
+            format!("{key}.report_every"),
+            self.report_every,
+            0.05..=3600.0,
+        );
     }
 }
 
@@ -225,7 +234,24 @@ impl IpcConfig {
         if !ok {
             v.error(
                 format!("{key}.prefix"),
-                format!("must be non-empty ASCII letters, digits, - _ . / (got {:?})", self.prefix),
+                format!(
+                    "must be non-empty ASCII letters, digits, - _ . / (got {:?})",
+                    self.prefix
+                ),
+            );
+        }
+        let domain_ok = self.domain.len() <= 32
+            && self
+                .domain
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_".contains(c));
+        if !domain_ok {
+            v.error(
+                format!("{key}.domain"),
+                format!(
+                    "must be at most 32 ASCII letters, digits, - or _ (got {:?})",
+                    self.domain
+                ),
             );
         }
         v.positive(format!("{key}.driver_timeout"), self.driver_timeout);

@@ -78,10 +78,19 @@ impl Shaper {
         };
         let step = self.slew * dt;
         let change = (target - self.last).max(-step).min(step);
-        // The clamp to [0, f_max] only undoes rounding; `last` is always inside.
-        let force = (self.last + change).max(0.0).min(self.f_max);
+        // The clamp only undoes rounding: `last` is inside [0, f_max] unless a retune
+        // lowered f_max, and then the force slews down to it rather than stepping.
+        let force = (self.last + change).max(0.0).min(self.f_max.max(self.last));
         self.last = force;
         Shaped { force, flags }
+    }
+
+    /// Takes new limits (a configuration reload) and keeps the current output, so the
+    /// force goes on without a step. The limits come from a validated configuration.
+    pub fn retune(&mut self, f_max: f64, slew: f64) {
+        let last = self.last;
+        *self = Self::new(f_max, slew);
+        self.last = last.max(0.0);
     }
 
     /// Forgets the previous force: the next output starts from 0.

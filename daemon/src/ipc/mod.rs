@@ -1,0 +1,225 @@
+//! IPC: the iceoryx2 services of hapticd (SPEC §9) — one node per thread, the four
+//! publish-subscribe services under `<prefix>/`, and the clean-up of dead nodes.
+//!
+//! iceoryx2 ports of `ipc::Service` are not `Send`: every thread opens its own
+//! [`Ipc`] and creates the ports it uses there.
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use ipc_types::force::ForceSample;
+use ipc_types::obstacles::ObstacleSet;
+use ipc_types::services::{self, Qos};
+use ipc_types::stats::LoopStats;
+use ipc_types::twist::TwistSample;
+use std::fmt::Debug;
+
+/// Why an iceoryx2 operation failed; the text carries iceoryx2's own error.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// The node could not be created.
+    #[error("cannot create iceoryx2 node {name}: {cause}")]
+    Node {
+        /// The node's name.
+        name: String,
+        /// iceoryx2's error.
+        cause: String,
+    },
+    /// A service could not be opened or created.
+    #[error("cannot open service {service}: {cause}")]
+    Service {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        cause: String,
+    },
+    /// A port could not be created.
+    #[error("cannot create a port on {service}: {cause}")]
+    Port {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        cause: String,
+    },
+    /// A sample could not be loaned, received or sent.
+    #[error("{0}")]
+    Transfer(String),
+}
+
+/// A publisher of one payload type.
+pub type Pub<T> = Publisher<ipc::Service, T, ()>;
+/// A subscriber of one payload type.
+pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
+
+/// Quiets iceoryx2's own log to warnings and errors, routed through `tracing`.
+pub fn init_logging() {
+    set_log_level(LogLevel::Warn);
+}
+
+/// One thread's view of the services: a node and the prefix.
+pub struct Ipc {
+    node: Node<ipc::Service>,
+    prefix: String,
+}
+
+impl Ipc {
+    /// Opens a node named `name` in iceoryx2 domain `domain` (empty: the default) for
+    /// the services under `prefix`. The configuration is built in code, so no iceoryx2
+    /// config file is looked for; iceoryx2's signal handling is off, as hapticd handles
+    /// SIGINT, SIGTERM and SIGHUP itself.
+    pub fn open(prefix: &str, domain: &str, name: &str) -> Result<Self, IpcError> {
+        let err = |cause: String| IpcError::Node {
+            name: name.to_owned(),
+            cause,
+        };
+        let mut config = Config::default();
+        if !domain.is_empty() {
+            config.global.prefix = FileName::new(format!("{domain}_").as_bytes())
+                .map_err(|e| err(format!("domain {domain:?}: {e:?}")))?;
+        }
+        let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| err(format!("{e:?}")))?;
+        Ok(Self {
+            node,
+            prefix: prefix.to_owned(),
+        })
+    }
+
+    /// Removes the resources of nodes whose process died (a crashed daemon or driver),
+    /// and returns how many were cleaned and how many could not be.
+    pub fn cleanup_dead_nodes(&self) -> (u64, u64) {
+        let state = self.node.try_cleanup_dead_nodes();
+        (state.cleanups, state.failed_cleanups)
+    }
+
+    fn service<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        which: &str,
+        qos: Qos,
+    ) -> Result<(String, PortFactory<ipc::Service, T, ()>), IpcError> {
+        let full = services::name(&self.prefix, which);
+        let err = |cause: String| IpcError::Service {
+            service: full.clone(),
+            cause,
+        };
+        let name = ServiceName::new(&full).map_err(|e| err(format!("{e:?}")))?;
+        let factory = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(qos.history)
+            .subscriber_max_buffer_size(qos.buffer)
+            .max_publishers(qos.publishers)
+            .max_subscribers(qos.subscribers)
+            .max_nodes(qos.nodes)
+            .open_or_create()
+            .map_err(|e| err(format!("{e:?}")))?;
+        Ok((full, factory))
+    }
+
+    fn publisher<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        which: &str,
+        qos: Qos,
+    ) -> Result<Pub<T>, IpcError> {
+        let (service, factory) = self.service::<T>(which, qos)?;
+        factory
+            .publisher_builder()
+            .create()
+            .map_err(|e| IpcError::Port {
+                service,
+                cause: format!("{e:?}"),
+            })
+    }
+
+    fn subscriber<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        which: &str,
+        qos: Qos,
+    ) -> Result<Sub<T>, IpcError> {
+        let (service, factory) = self.service::<T>(which, qos)?;
+        factory
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError::Port {
+                service,
+                cause: format!("{e:?}"),
+            })
+    }
+
+    /// The publisher of `<prefix>/force`.
+    pub fn force_publisher(&self) -> Result<Pub<ForceSample>, IpcError> {
+        self.publisher(services::FORCE, services::FORCE_QOS)
+    }
+
+    /// A subscriber of `<prefix>/force`.
+    pub fn force_subscriber(&self) -> Result<Sub<ForceSample>, IpcError> {
+        self.subscriber(services::FORCE, services::FORCE_QOS)
+    }
+
+    /// The publisher of `<prefix>/obstacles`.
+    pub fn obstacles_publisher(&self) -> Result<Pub<ObstacleSet>, IpcError> {
+        self.publisher(services::OBSTACLES, services::OBSTACLES_QOS)
+    }
+
+    /// A subscriber of `<prefix>/obstacles`.
+    pub fn obstacles_subscriber(&self) -> Result<Sub<ObstacleSet>, IpcError> {
+        self.subscriber(services::OBSTACLES, services::OBSTACLES_QOS)
+    }
+
+    /// The publisher of `<prefix>/stats`.
+    pub fn stats_publisher(&self) -> Result<Pub<LoopStats>, IpcError> {
+        self.publisher(services::STATS, services::STATS_QOS)
+    }
+
+    /// A subscriber of `<prefix>/stats`.
+    pub fn stats_subscriber(&self) -> Result<Sub<LoopStats>, IpcError> {
+        self.subscriber(services::STATS, services::STATS_QOS)
+    }
+
+    /// A publisher of `<prefix>/twist` (the base controller's side).
+    pub fn twist_publisher(&self) -> Result<Pub<TwistSample>, IpcError> {
+        self.publisher(services::TWIST, services::TWIST_QOS)
+    }
+
+    /// A subscriber of `<prefix>/twist`.
+    pub fn twist_subscriber(&self) -> Result<Sub<TwistSample>, IpcError> {
+        self.subscriber(services::TWIST, services::TWIST_QOS)
+    }
+}
+
+/// Publishes one sample by value: loans shared memory, writes it in place, sends.
+/// Neither allocates; the sample goes to every connected subscriber.
+pub fn publish<T: Debug + ZeroCopySend + Copy>(
+    publisher: &Pub<T>,
+    value: T,
+) -> Result<(), IpcError> {
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| IpcError::Transfer(format!("loan: {e:?}")))?;
+    sample
+        .write_payload(value)
+        .send()
+        .map(|_| ())
+        .map_err(|e| IpcError::Transfer(format!("send: {e:?}")))
+}
+
+/// The newest sample waiting on a subscriber, if any; older ones are consumed.
+pub fn receive_newest<T: Debug + ZeroCopySend + Copy>(
+    subscriber: &Sub<T>,
+) -> Result<Option<T>, IpcError> {
+    let mut newest = None;
+    while let Some(sample) = subscriber
+        .receive()
+        .map_err(|e| IpcError::Transfer(format!("receive: {e:?}")))?
+    {
+        newest = Some(*sample);
+    }
+    Ok(newest)
+}

@@ -1,0 +1,151 @@
+//! The latest reading of every sensor, optionally median-filtered, dropped once it is
+//! older than `stale_after` (SPEC §5).
+
+use crate::collision::bearing::Reading;
+use crate::config::{MAX_SENSORS_IN_RING, RangeFilter};
+use ipc_types::wire::{RangeFrame, pulse::pulse_us_to_range_m};
+use nalgebra::Isometry2;
+
+/// One sensor's history.
+#[derive(Debug, Clone, Copy, Default)]
+struct Track {
+    /// The last three valid raw ranges, newest at `next - 1`.
+    raw: [f64; 3],
+    count: u8,
+    next: u8,
+    latest: Option<Stored>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Stored {
+    range_m: f64,
+    stamp_ns: u64,
+    pose: Isometry2<f64>,
+}
+
+impl Track {
+    fn push(&mut self, range_m: f64, filter: RangeFilter) -> f64 {
+        self.raw[usize::from(self.next)] = range_m;
+        self.next = (self.next + 1) % 3;
+        self.count = (self.count + 1).min(3);
+        match filter {
+            RangeFilter::None => range_m,
+            RangeFilter::Median3 => {
+                let n = usize::from(self.count);
+                let mut v = self.raw;
+                let v = &mut v[..n];
+                v.sort_by(f64::total_cmp);
+                v[n / 2]
+            }
+        }
+    }
+}
+
+/// Every sensor's latest valid reading.
+#[derive(Debug, Clone)]
+pub struct ReadingStore {
+    tracks: [Track; MAX_SENSORS_IN_RING],
+    filter: RangeFilter,
+    stale_after_ns: u64,
+}
+
+impl ReadingStore {
+    /// An empty store.
+    pub fn new(filter: RangeFilter, stale_after_ns: u64) -> Self {
+        Self {
+            tracks: [Track::default(); MAX_SENSORS_IN_RING],
+            filter,
+            stale_after_ns,
+        }
+    }
+
+    /// Changes the filter and the staleness limit (a reload); histories are kept.
+    pub fn reconfigure(&mut self, filter: RangeFilter, stale_after_ns: u64) {
+        self.filter = filter;
+        self.stale_after_ns = stale_after_ns;
+    }
+
+    /// Takes the valid readings of a frame, stamped `stamp_ns`, taken at odometry pose
+    /// `pose`. A sensor present but invalid keeps its previous reading, which ages.
+    pub fn take_frame(&mut self, frame: &RangeFrame, stamp_ns: u64, pose: Isometry2<f64>) {
+        for (i, track) in self.tracks.iter_mut().enumerate() {
+            let id = i as u8 + 1;
+            let Some(width) = frame.valid_width_us(id) else {
+                continue;
+            };
+            let range_m = track.push(pulse_us_to_range_m(width), self.filter);
+            track.latest = Some(Stored {
+                range_m,
+                stamp_ns,
+                pose,
+            });
+        }
+    }
+
+    /// Writes the readings that are not stale at `now_ns` into `out`, each carried into
+    /// the current base frame by `carry(pose at reading)`, and returns how many.
+    pub fn current(
+        &self,
+        now_ns: u64,
+        carry: impl Fn(&Isometry2<f64>) -> Isometry2<f64>,
+        out: &mut [Reading; MAX_SENSORS_IN_RING],
+    ) -> usize {
+        let mut n = 0;
+        for (i, track) in self.tracks.iter().enumerate() {
+            let Some(s) = track.latest else { continue };
+            if now_ns.saturating_sub(s.stamp_ns) > self.stale_after_ns {
+                continue;
+            }
+            out[n] = Reading {
+                sensor: i as u8 + 1,
+                range_m: s.range_m,
+                stamp_ns: s.stamp_ns,
+                carried: carry(&s.pose),
+            };
+            n += 1;
+        }
+        n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::wire::GroupCount;
+
+    fn frame(readings: &[(u8, u16, bool)]) -> RangeFrame {
+        let mut f = RangeFrame::new(1, 0, 0, GroupCount::One);
+        for &(id, width, valid) in readings {
+            f.set_reading(id, width, valid).unwrap();
+        }
+        f
+    }
+
+    fn ranges(store: &ReadingStore, now: u64) -> Vec<(u8, f64)> {
+        let mut out = [Reading::new(0, 0.0, 0); MAX_SENSORS_IN_RING];
+        let n = store.current(now, |p| *p, &mut out);
+        out[..n].iter().map(|r| (r.sensor, r.range_m)).collect()
+    }
+
+    #[test]
+    fn valid_readings_are_kept_and_age_out() {
+        let mut s = ReadingStore::new(RangeFilter::None, 300);
+        s.take_frame(
+            &frame(&[(1, 1470, true), (2, 1470, false)]),
+            1000,
+            Isometry2::identity(),
+        );
+        assert_eq!(ranges(&s, 1100), vec![(1, 10.0 * 0.0254)]);
+        assert!(ranges(&s, 1301).is_empty());
+    }
+
+    #[test]
+    fn the_median_of_three_drops_a_jump() {
+        let mut s = ReadingStore::new(RangeFilter::Median3, u64::MAX);
+        for (t, width) in [(1, 1470), (2, 14700), (3, 1617)] {
+            s.take_frame(&frame(&[(4, width, true)]), t, Isometry2::identity());
+        }
+        let got = ranges(&s, 4)[0].1;
+        assert!((got - 11.0 * 0.0254).abs() < 1e-12, "{got}");
+    }
+}

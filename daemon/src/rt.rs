@@ -1,0 +1,117 @@
+//! Real-time primitives for the haptic loop (SPEC §8.3): SCHED_FIFO, `mlockall`, CPU
+//! pinning, timer slack, and the absolute-deadline sleep.
+//!
+//! Each request that the system refuses is reported back, so the caller logs one
+//! warning and carries on without it.
+
+use crate::time::NS_PER_S;
+use std::io;
+
+/// What the real-time setup got.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RtGrant {
+    /// SCHED_FIFO at the asked priority.
+    pub fifo: bool,
+    /// All memory locked.
+    pub memory_locked: bool,
+    /// Pinned to the asked CPU.
+    pub pinned: bool,
+}
+
+/// Puts the calling thread under SCHED_FIFO at `priority` (1–99).
+pub fn set_fifo(priority: u8) -> io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: i32::from(priority),
+    };
+    // SAFETY: plain FFI on the calling thread with a valid parameter block.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::from_raw_os_error(rc))
+    }
+}
+
+/// Locks every present and future page of the process in memory.
+pub fn lock_memory() -> io::Result<()> {
+    // SAFETY: plain FFI, no pointers.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::last_os_error())
+    }
+}
+
+/// Pins the calling thread to one CPU.
+pub fn pin_to_cpu(cpu: usize) -> io::Result<()> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(io::Error::from_raw_os_error(libc::EINVAL));
+    }
+    // SAFETY: the set is zeroed before use and `cpu` is within CPU_SETSIZE.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
+            Ok(())
+        } else {
+            Err(io::Error::last_os_error())
+        }
+    }
+}
+
+/// Sets the calling thread's timer slack to 1 ns: without SCHED_FIFO the default
+/// 50 µs slack would dominate the wake-up jitter.
+pub fn minimal_timer_slack() -> io::Result<()> {
+    // SAFETY: plain FFI, no pointers.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::last_os_error())
+    }
+}
+
+/// Sleeps until `deadline_ns` on CLOCK_MONOTONIC with `clock_nanosleep(TIMER_ABSTIME)`,
+/// never a relative sleep, so lateness does not accumulate. Returns at once when the
+/// deadline has passed.
+pub fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / NS_PER_S) as libc::time_t,
+        tv_nsec: (deadline_ns % NS_PER_S) as libc::c_long,
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; the remainder is unused with TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != libc::EINTR {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::monotonic_ns;
+
+    #[test]
+    fn sleeping_to_a_deadline_does_not_return_early() {
+        let deadline = monotonic_ns() + 2_000_000;
+        sleep_until(deadline);
+        assert!(monotonic_ns() >= deadline);
+        // A deadline in the past returns at once (no assertion on how fast).
+        sleep_until(1);
+    }
+
+    #[test]
+    fn timer_slack_can_be_set() {
+        minimal_timer_slack().unwrap();
+    }
+}

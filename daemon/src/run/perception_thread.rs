@@ -1,0 +1,157 @@
+//! The perception and collision thread: range frames from the ingest and twists from
+//! `<prefix>/twist` in; on each, the obstacles are carried along by dead reckoning and
+//! judged again, the newest threat goes to the haptic loop through the single-slot
+//! handoff, and every obstacle goes out on `<prefix>/obstacles`.
+
+use crate::collision::Twist;
+use crate::config::Config;
+use crate::haptics::tick::Snapshot;
+use crate::ingest::IngestEvent;
+use crate::ipc::{Ipc, IpcError, publish, receive_newest};
+use crate::perception::Perception;
+use crate::telemetry::{Counters, Metric, SharedRecorder};
+use crate::time::monotonic_ns;
+use crossbeam_channel::{Receiver, RecvTimeoutError};
+use ipc_types::obstacles::{MAX_OBSTACLES, Obstacle, ObstacleSet};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+use triple_buffer::Input;
+
+/// How long the thread waits for a frame before it looks for a twist again.
+const POLL: Duration = Duration::from_millis(1);
+
+/// Everything the thread needs, moved into it.
+pub struct PerceptionThread {
+    /// The configuration at start.
+    pub config: Config,
+    /// Range frames and link events from the ingest.
+    pub frames: Receiver<IngestEvent>,
+    /// Reloaded configurations.
+    pub reloads: Receiver<Box<Config>>,
+    /// The handoff to the haptic loop.
+    pub handoff: Input<Snapshot>,
+    /// Frame processing and serial interval histograms.
+    pub recorder: Arc<SharedRecorder>,
+    /// The daemon's counters.
+    pub counters: Arc<Counters>,
+    /// Set to stop.
+    pub shutdown: Arc<AtomicBool>,
+}
+
+fn obstacle_set(p: &Perception, seq: u64, now: u64, range_seq: u32) -> ObstacleSet {
+    let mut set = ObstacleSet {
+        seq,
+        stamp_ns: now,
+        range_seq,
+        ..ObstacleSet::default()
+    };
+    for (slot, o) in set
+        .obstacles
+        .iter_mut()
+        .zip(p.obstacles().iter())
+        .take(MAX_OBSTACLES)
+    {
+        let a = &o.assessment;
+        *slot = Obstacle {
+            sensor: o.reading.sensor,
+            in_path: u8::from(a.in_path),
+            in_contact: u8::from(a.inside || o.touching),
+            reserved: 0,
+            range_m: o.reading.range_m as f32,
+            x_m: o.point.x as f32,
+            y_m: o.point.y as f32,
+            path_length_m: a.path_length_m.map_or(-1.0, |v| v as f32),
+            ttc_s: a.ttc_s.map_or(-1.0, |v| v as f32),
+        };
+        set.count += 1;
+    }
+    set
+}
+
+impl PerceptionThread {
+    /// Runs until shutdown or until the ingest is gone.
+    pub fn run(mut self) -> Result<(), IpcError> {
+        let ipc = Ipc::open(
+            &self.config.ipc.prefix,
+            &self.config.ipc.domain,
+            "hapticd-perception",
+        )?;
+        let twists = ipc.twist_subscriber()?;
+        let obstacles = ipc.obstacles_publisher()?;
+        let mut perception = Perception::new(&self.config);
+        let mut snap = Snapshot::default();
+        let mut pending_frames = [0u64; 16];
+        let mut evaluations = 0u64;
+        while !self.shutdown.load(Ordering::Relaxed) {
+            let mut changed = false;
+            let mut n_pending = 0;
+            let mut take = |event: IngestEvent, snap: &mut Snapshot, p: &mut Perception| match event
+            {
+                IngestEvent::Frame {
+                    frame,
+                    arrival_ns,
+                    interval_ns,
+                } => {
+                    p.take_frame(&frame, arrival_ns);
+                    snap.frame_seq = u32::from(frame.seq);
+                    snap.frame_arrival_ns = arrival_ns;
+                    snap.link_up = true;
+                    if let Some(i) = interval_ns {
+                        self.recorder.record(Metric::SerialInterval, i);
+                    }
+                    if let Some(slot) = pending_frames.get_mut(n_pending) {
+                        *slot = arrival_ns;
+                        n_pending += 1;
+                    }
+                    true
+                }
+                IngestEvent::Up { .. } => {
+                    snap.link_up = true;
+                    true
+                }
+                IngestEvent::Down { .. } => {
+                    snap.link_up = false;
+                    true
+                }
+                IngestEvent::Reply { .. } => false,
+            };
+            match self.frames.recv_timeout(POLL) {
+                Ok(event) => changed |= take(event, &mut snap, &mut perception),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            while let Ok(event) = self.frames.try_recv() {
+                changed |= take(event, &mut snap, &mut perception);
+            }
+            if let Some(t) = receive_newest(&twists)? {
+                let now = monotonic_ns();
+                perception.take_twist(Twist::new(t.vx_mps, t.vy_mps, t.wz_radps), now);
+                snap.twist_ns = now;
+                changed = true;
+            }
+            if let Ok(config) = self.reloads.try_recv() {
+                perception.reconfigure(&config);
+                changed = true;
+            }
+            if !changed {
+                continue;
+            }
+            let now = monotonic_ns();
+            snap.threat = perception.evaluate(now);
+            snap.evaluated_ns = now;
+            self.handoff.write(snap);
+            let done = monotonic_ns();
+            for &arrival in &pending_frames[..n_pending] {
+                self.recorder
+                    .record(Metric::FrameProcessing, done.saturating_sub(arrival));
+            }
+            evaluations += 1;
+            let set = obstacle_set(&perception, evaluations, now, snap.frame_seq);
+            if publish(&obstacles, set).is_err() {
+                Counters::bump(&self.counters.publish_failures);
+            }
+        }
+        Ok(())
+    }
+}

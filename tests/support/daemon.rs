@@ -1,0 +1,482 @@
+//! A `hapticd run` in its own process, fed through a real pseudo-terminal, with its
+//! services under a name prefix and iceoryx2 domain of its own, so tests run in
+//! parallel without seeing each other; and `hapticd listen` as the third process.
+
+use super::hapticd_bin;
+use hapticd::ipc::Ipc;
+use ipc_types::twist::TwistSample;
+use ipc_types::wire::{GroupCount, RangeFrame, encode_range_frame, pulse::range_m_to_pulse_us};
+use std::io::{BufRead, BufReader, Write};
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::{Duration, Instant};
+
+/// Longest a test waits for anything before it fails.
+pub const PATIENCE: Duration = Duration::from_secs(30);
+
+/// A unique name for this test's services, domain and files.
+pub fn unique(tag: &str) -> String {
+    static N: AtomicU64 = AtomicU64::new(0);
+    format!(
+        "{tag}{}x{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// The master side of a pseudo-terminal; the daemon opens the slave by its path.
+pub struct Pty {
+    master: std::fs::File,
+    _slave: OwnedFd,
+    /// The slave's path, `/dev/pts/N`.
+    pub path: PathBuf,
+}
+
+impl Pty {
+    /// A new pseudo-terminal pair in raw mode.
+    pub fn open() -> Self {
+        let (mut master, mut slave) = (-1, -1);
+        // SAFETY: openpty writes two descriptors; the name, termios and winsize are
+        // optional and passed as null.
+        let rc = unsafe {
+            libc::openpty(
+                &mut master,
+                &mut slave,
+                std::ptr::null_mut(),
+                std::ptr::null(),
+                std::ptr::null(),
+            )
+        };
+        assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
+        // SAFETY: both descriptors were just returned by openpty and are owned here.
+        let (master, slave) = unsafe {
+            (
+                std::fs::File::from_raw_fd(master),
+                OwnedFd::from_raw_fd(slave),
+            )
+        };
+        // Raw mode on the slave, so no byte of a frame is translated or echoed.
+        // SAFETY: a zeroed termios is filled by tcgetattr before use.
+        unsafe {
+            let mut t: libc::termios = std::mem::zeroed();
+            libc::tcgetattr(slave.as_raw_fd(), &mut t);
+            libc::cfmakeraw(&mut t);
+            libc::tcsetattr(slave.as_raw_fd(), libc::TCSANOW, &t);
+        }
+        let mut buf = [0 as libc::c_char; 128];
+        // SAFETY: the buffer is large enough for a /dev/pts path and NUL-terminated.
+        let rc = unsafe { libc::ptsname_r(master.as_raw_fd(), buf.as_mut_ptr(), buf.len()) };
+        assert_eq!(rc, 0, "ptsname_r");
+        // SAFETY: ptsname_r wrote a NUL-terminated string.
+        let path = unsafe { std::ffi::CStr::from_ptr(buf.as_ptr()) }
+            .to_string_lossy()
+            .into_owned();
+        Self {
+            master,
+            _slave: slave,
+            path: PathBuf::from(path),
+        }
+    }
+
+    /// A handle to write to the master side from another thread.
+    pub fn writer(&self) -> std::fs::File {
+        self.master.try_clone().expect("dup the pty master")
+    }
+}
+
+/// A RANGE frame of the whole ring (one group): sensors 8 and 9, the two that look
+/// ahead, see a wall at `ahead_m`; the others see nothing.
+pub fn wall_frame(seq: u16, ahead_m: f64) -> Vec<u8> {
+    let mut f = RangeFrame::new(seq, u32::from(seq) * 49_000, 0, GroupCount::One);
+    for id in 1..=12u8 {
+        let r = if id == 8 || id == 9 { ahead_m } else { 6.45 };
+        f.set_reading(id, range_m_to_pulse_us(r), true)
+            .expect("sensor id in range");
+    }
+    let mut buf = [0u8; 64];
+    let n = encode_range_frame(&f, &mut buf).expect("frame fits");
+    buf[..n].to_vec()
+}
+
+/// A thread writing what `make` returns to the pty master every `period`, until
+/// stopped or the pty goes away. Extra bytes can be injected between frames.
+pub struct Feeder {
+    stop: Arc<AtomicBool>,
+    inject: Arc<Mutex<Vec<u8>>>,
+    /// Frames written so far.
+    pub written: Arc<AtomicU64>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Feeder {
+    /// Starts writing `make(seq)` every `period` to `out`.
+    pub fn start(
+        mut out: std::fs::File,
+        period: Duration,
+        make: impl Fn(u16) -> Vec<u8> + Send + 'static,
+    ) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let inject = Arc::new(Mutex::new(Vec::new()));
+        let written = Arc::new(AtomicU64::new(0));
+        let (s, i, w) = (Arc::clone(&stop), Arc::clone(&inject), Arc::clone(&written));
+        let handle = std::thread::spawn(move || {
+            let mut seq = 0u16;
+            while !s.load(Ordering::Relaxed) {
+                let extra = std::mem::take(&mut *i.lock().unwrap());
+                if !extra.is_empty() && out.write_all(&extra).is_err() {
+                    return;
+                }
+                if out.write_all(&make(seq)).is_err() {
+                    return;
+                }
+                w.fetch_add(1, Ordering::Relaxed);
+                seq = seq.wrapping_add(1);
+                std::thread::sleep(period);
+            }
+        });
+        Self {
+            stop,
+            inject,
+            written,
+            handle: Some(handle),
+        }
+    }
+
+    /// Writes `bytes` before the next frame.
+    pub fn inject(&self, bytes: &[u8]) {
+        self.inject.lock().unwrap().extend_from_slice(bytes);
+    }
+
+    /// Stops writing.
+    pub fn stop(mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl Drop for Feeder {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The base controller: publishes a twist at 50 Hz on `<prefix>/twist` from its own
+/// thread (iceoryx2 ports stay on the thread that made them).
+pub struct TwistSource {
+    twist: Arc<Mutex<(f64, f64, f64)>>,
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl TwistSource {
+    /// Starts publishing `(vx, vy, wz)`.
+    pub fn start(prefix: &str, domain: &str, vx: f64, vy: f64, wz: f64) -> Self {
+        let twist = Arc::new(Mutex::new((vx, vy, wz)));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (t, s) = (Arc::clone(&twist), Arc::clone(&stop));
+        let (prefix, domain) = (prefix.to_owned(), domain.to_owned());
+        let (ready_tx, ready_rx) = mpsc::channel();
+        let handle = std::thread::spawn(move || {
+            let ipc = Ipc::open(&prefix, &domain, "test-base-controller").expect("node");
+            let publisher = ipc.twist_publisher().expect("twist publisher");
+            let _ = ready_tx.send(());
+            while !s.load(Ordering::Relaxed) {
+                let (vx, vy, wz) = *t.lock().unwrap();
+                let sample = TwistSample {
+                    stamp_ns: hapticd::time::monotonic_ns(),
+                    vx_mps: vx,
+                    vy_mps: vy,
+                    wz_radps: wz,
+                };
+                hapticd::ipc::publish(&publisher, sample).expect("publish twist");
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        });
+        ready_rx
+            .recv_timeout(PATIENCE)
+            .expect("twist publisher ready");
+        Self {
+            twist,
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    /// Publishes another twist from now on.
+    pub fn set(&self, vx: f64, vy: f64, wz: f64) {
+        *self.twist.lock().unwrap() = (vx, vy, wz);
+    }
+}
+
+impl Drop for TwistSource {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// Lines of a child's output, gathered by a thread.
+pub struct Lines {
+    rx: mpsc::Receiver<String>,
+    /// Every line seen so far.
+    pub seen: Arc<Mutex<Vec<String>>>,
+}
+
+impl Lines {
+    fn gather(stream: impl std::io::Read + Send + 'static) -> Self {
+        let (tx, rx) = mpsc::channel();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let s = Arc::clone(&seen);
+        std::thread::spawn(move || {
+            for line in BufReader::new(stream).lines() {
+                let Ok(line) = line else { return };
+                s.lock().unwrap().push(line.clone());
+                if tx.send(line).is_err() {
+                    return;
+                }
+            }
+        });
+        Self { rx, seen }
+    }
+
+    /// The next line, or `None` when the stream ended or nothing came in time.
+    pub fn next(&self, within: Duration) -> Option<String> {
+        self.rx.recv_timeout(within).ok()
+    }
+
+    /// Waits for a line that satisfies `pred` and returns it.
+    pub fn wait_for(&self, what: &str, pred: impl Fn(&str) -> bool) -> String {
+        let until = Instant::now() + PATIENCE;
+        while Instant::now() < until {
+            if let Some(line) = self.next(Duration::from_millis(200))
+                && pred(&line)
+            {
+                return line;
+            }
+        }
+        panic!(
+            "no line {what} within {PATIENCE:?}; saw:\n{}",
+            self.seen.lock().unwrap().join("\n")
+        );
+    }
+}
+
+/// A running `hapticd run`, stopped (SIGKILL) if the test did not stop it.
+pub struct Daemon {
+    child: Option<Child>,
+    /// Its stderr (the log).
+    pub log: Lines,
+    /// Its stdout (the summary table).
+    pub out: Lines,
+    /// The configuration file it runs on.
+    pub config: PathBuf,
+}
+
+/// A scratch folder and the names of one test; removes what iceoryx2 left of its
+/// domain when dropped.
+pub struct Scene {
+    /// Service prefix.
+    pub prefix: String,
+    /// iceoryx2 domain.
+    pub domain: String,
+    /// The folder.
+    pub dir: PathBuf,
+}
+
+impl Scene {
+    /// A new scene named after `tag`.
+    pub fn new(tag: &str) -> Self {
+        let name = unique(tag);
+        let dir = std::env::temp_dir().join(format!("hapticd-e2e-{name}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        Self {
+            prefix: format!("{name}/hapticd"),
+            domain: name,
+            dir,
+        }
+    }
+
+    /// Writes a configuration for a daemon on `port`, with `extra` TOML appended, and
+    /// returns its path.
+    pub fn config(&self, port: &Path, extra: &str) -> PathBuf {
+        let text = format!(
+            "[serial]\nport = \"{}\"\ngroups = 1\nreopen_min = 0.05\nreopen_max = 0.2\n\n[ipc]\nprefix = \"{}\"\ndomain = \"{}\"\n\n[telemetry]\nreport_every = 0.5\n\n{extra}\n",
+            port.display(),
+            self.prefix,
+            self.domain
+        );
+        let path = self.dir.join("config.toml");
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    /// Starts `hapticd run` on `config` with `args` added.
+    pub fn daemon(&self, config: &Path, args: &[&str]) -> Daemon {
+        let mut child = Command::new(hapticd_bin())
+            .arg("run")
+            .arg("--config")
+            .arg(config)
+            .args(args)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("hapticd run starts");
+        let log = Lines::gather(child.stderr.take().unwrap());
+        let out = Lines::gather(child.stdout.take().unwrap());
+        Daemon {
+            child: Some(child),
+            log,
+            out,
+            config: config.to_owned(),
+        }
+    }
+
+    /// Starts `hapticd listen --jsonl` on this scene's services.
+    pub fn listener(&self, timeout_s: f64) -> Listener {
+        let mut child = Command::new(hapticd_bin())
+            .args([
+                "listen",
+                "--jsonl",
+                "--prefix",
+                &self.prefix,
+                "--domain",
+                &self.domain,
+            ])
+            .arg("--timeout")
+            .arg(timeout_s.to_string())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("hapticd listen starts");
+        let lines = Lines::gather(child.stdout.take().unwrap());
+        Listener { child, lines }
+    }
+}
+
+impl Drop for Scene {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+        let mine = format!("{}_", self.domain);
+        for root in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
+            remove_named(root, &mine);
+        }
+    }
+}
+
+fn remove_named(dir: &Path, prefix: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(prefix) {
+            let _ = std::fs::remove_file(&path).or_else(|_| std::fs::remove_dir_all(&path));
+        } else if path.is_dir() {
+            remove_named(&path, prefix);
+        }
+    }
+}
+
+impl Daemon {
+    /// Sends `signal` to the daemon.
+    pub fn signal(&self, signal: i32) {
+        if let Some(c) = &self.child {
+            // SAFETY: plain FFI on our own child's pid.
+            unsafe { libc::kill(c.id() as i32, signal) };
+        }
+    }
+
+    /// Waits for the daemon to exit and returns its exit code.
+    pub fn wait(&mut self) -> Option<i32> {
+        let mut child = self.child.take()?;
+        let until = Instant::now() + PATIENCE;
+        loop {
+            if let Ok(Some(status)) = child.try_wait() {
+                return status.code();
+            }
+            if Instant::now() > until {
+                let _ = child.kill();
+                panic!("hapticd did not exit within {PATIENCE:?}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// A running `hapticd listen --jsonl`.
+pub struct Listener {
+    child: Child,
+    /// Its JSON lines.
+    pub lines: Lines,
+}
+
+impl Listener {
+    /// The next sample (not an event line) within `within`.
+    pub fn sample(&self, within: Duration) -> Option<serde_json::Value> {
+        let until = Instant::now() + within;
+        while Instant::now() < until {
+            let line = self.lines.next(Duration::from_millis(100))?;
+            let v: serde_json::Value = serde_json::from_str(&line).ok()?;
+            if v.get("seq").is_some() && v.get("event").is_none() {
+                return Some(v);
+            }
+        }
+        None
+    }
+
+    /// Reads samples until one satisfies `pred`; returns every sample read.
+    pub fn until(
+        &self,
+        what: &str,
+        pred: impl Fn(&serde_json::Value) -> bool,
+    ) -> Vec<serde_json::Value> {
+        let until = Instant::now() + PATIENCE;
+        let mut got = Vec::new();
+        while Instant::now() < until {
+            if let Some(v) = self.sample(Duration::from_millis(500)) {
+                let done = pred(&v);
+                got.push(v);
+                if done {
+                    return got;
+                }
+            }
+        }
+        panic!(
+            "no sample {what} within {PATIENCE:?}; last: {:?}",
+            got.last()
+        );
+    }
+
+    /// Kills the listener (SIGKILL).
+    pub fn kill(mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Listener {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
