@@ -5,9 +5,9 @@
 use super::hapticd_bin;
 use hapticd::ipc::Ipc;
 use ipc_types::twist::TwistSample;
-use ipc_types::wire::{GroupCount, RangeFrame, encode_range_frame, pulse::range_m_to_pulse_us};
 use std::io::{BufRead, BufReader, Write};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -36,29 +36,43 @@ pub struct Pty {
 }
 
 impl Pty {
-    /// A new pseudo-terminal pair in raw mode.
+    /// A new pseudo-terminal pair in raw mode. Both ends are close-on-exec: tests
+    /// start child processes in parallel, and a daemon that inherited a master would
+    /// keep the terminal alive after the test closed it.
     pub fn open() -> Self {
-        let (mut master, mut slave) = (-1, -1);
-        // SAFETY: openpty writes two descriptors; the name, termios and winsize are
-        // optional and passed as null.
-        let rc = unsafe {
-            libc::openpty(
-                &mut master,
-                &mut slave,
-                std::ptr::null_mut(),
-                std::ptr::null(),
-                std::ptr::null(),
-            )
+        // SAFETY: posix_openpt returns a new descriptor or -1.
+        let master = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY | libc::O_CLOEXEC) };
+        assert!(
+            master >= 0,
+            "posix_openpt: {}",
+            std::io::Error::last_os_error()
+        );
+        // SAFETY: the descriptor was just returned and is owned here.
+        let master = unsafe { std::fs::File::from_raw_fd(master) };
+        let mut buf = [0 as libc::c_char; 128];
+        // SAFETY: plain FFI on our descriptor; the buffer is large enough for a
+        // /dev/pts path and ptsname_r NUL-terminates it.
+        let path = unsafe {
+            assert_eq!(libc::grantpt(master.as_raw_fd()), 0, "grantpt");
+            assert_eq!(libc::unlockpt(master.as_raw_fd()), 0, "unlockpt");
+            assert_eq!(
+                libc::ptsname_r(master.as_raw_fd(), buf.as_mut_ptr(), buf.len()),
+                0,
+                "ptsname_r"
+            );
+            std::ffi::CStr::from_ptr(buf.as_ptr())
+                .to_string_lossy()
+                .into_owned()
         };
-        assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
-        // SAFETY: both descriptors were just returned by openpty and are owned here.
-        let (master, slave) = unsafe {
-            (
-                std::fs::File::from_raw_fd(master),
-                OwnedFd::from_raw_fd(slave),
-            )
-        };
-        // Raw mode on the slave, so no byte of a frame is translated or echoed.
+        // std opens with O_CLOEXEC.
+        let slave: OwnedFd = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .custom_flags(libc::O_NOCTTY)
+            .open(&path)
+            .expect("open the pty slave")
+            .into();
+        // Raw mode, so no byte of a frame is translated or echoed.
         // SAFETY: a zeroed termios is filled by tcgetattr before use.
         unsafe {
             let mut t: libc::termios = std::mem::zeroed();
@@ -66,14 +80,6 @@ impl Pty {
             libc::cfmakeraw(&mut t);
             libc::tcsetattr(slave.as_raw_fd(), libc::TCSANOW, &t);
         }
-        let mut buf = [0 as libc::c_char; 128];
-        // SAFETY: the buffer is large enough for a /dev/pts path and NUL-terminated.
-        let rc = unsafe { libc::ptsname_r(master.as_raw_fd(), buf.as_mut_ptr(), buf.len()) };
-        assert_eq!(rc, 0, "ptsname_r");
-        // SAFETY: ptsname_r wrote a NUL-terminated string.
-        let path = unsafe { std::ffi::CStr::from_ptr(buf.as_ptr()) }
-            .to_string_lossy()
-            .into_owned();
         Self {
             master,
             _slave: slave,
@@ -87,19 +93,7 @@ impl Pty {
     }
 }
 
-/// A RANGE frame of the whole ring (one group): sensors 8 and 9, the two that look
-/// ahead, see a wall at `ahead_m`; the others see nothing.
-pub fn wall_frame(seq: u16, ahead_m: f64) -> Vec<u8> {
-    let mut f = RangeFrame::new(seq, u32::from(seq) * 49_000, 0, GroupCount::One);
-    for id in 1..=12u8 {
-        let r = if id == 8 || id == 9 { ahead_m } else { 6.45 };
-        f.set_reading(id, range_m_to_pulse_us(r), true)
-            .expect("sensor id in range");
-    }
-    let mut buf = [0u8; 64];
-    let n = encode_range_frame(&f, &mut buf).expect("frame fits");
-    buf[..n].to_vec()
-}
+pub use hapticd::cli::feed::wall_frame;
 
 /// A thread writing what `make` returns to the pty master every `period`, until
 /// stopped or the pty goes away. Extra bytes can be injected between frames.

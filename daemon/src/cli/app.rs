@@ -1,7 +1,7 @@
 //! The `hapticd` command line: one binary, subcommands (SPEC §12). The binary's
 //! `main` is only a call of [`main`] here, so the end-to-end tests run exactly this.
 
-use super::{check_config, geometry, listen};
+use super::{check_config, feed, geometry, listen};
 use crate::collision::Twist;
 use crate::config::{BearingMode, Config, ModelKind};
 use anyhow::Context;
@@ -61,6 +61,28 @@ enum Command {
         config: Option<PathBuf>,
         #[command(subcommand)]
         query: GeometryQuery,
+    },
+    /// Stand in for the sensor ring and the base controller: write frames of a wall
+    /// ahead to a serial device and publish a constant twist (until the simulator lands).
+    Feed {
+        /// The serial device, e.g. one end of `socat -d -d pty,raw,echo=0 pty,raw,echo=0`.
+        #[arg(long)]
+        port: PathBuf,
+        /// Distance of the wall ahead (m).
+        #[arg(long, default_value_t = 1.2)]
+        wall: f64,
+        /// Frames per second.
+        #[arg(long, default_value_t = 20.0)]
+        rate: f64,
+        /// Forward speed to publish (m/s).
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.3)]
+        vx: f64,
+        /// Yaw rate to publish (rad/s).
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+        wz: f64,
+        /// Take prefix and domain from this configuration.
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Validate a configuration file and print the effective configuration; exit 2
     /// with every bad key when it is invalid.
@@ -251,6 +273,63 @@ fn run_geometry(
     Ok(value)
 }
 
+fn load_or_default(config: &Option<PathBuf>) -> Result<Config, ExitCode> {
+    match config {
+        Some(path) => Config::load(path).map_err(|errors| {
+            eprint!("{}", check_config::report(path, &errors));
+            ExitCode::from(check_config::EXIT_INVALID_CONFIG as u8)
+        }),
+        None => Ok(Config::default()),
+    }
+}
+
+fn stop_on_signals() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>, ExitCode> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(signal, std::sync::Arc::clone(&stop)) {
+            eprintln!("hapticd: cannot handle signals: {e}");
+            return Err(ExitCode::FAILURE);
+        }
+    }
+    Ok(stop)
+}
+
+fn run_feed(
+    port: PathBuf,
+    wall: f64,
+    rate: f64,
+    twist: (f64, f64, f64),
+    config: Option<PathBuf>,
+) -> ExitCode {
+    let base = match load_or_default(&config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let stop = match stop_on_signals() {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    crate::ipc::init_logging();
+    let options = feed::FeedOptions {
+        port,
+        wall_m: wall,
+        rate_hz: rate,
+        twist,
+        prefix: base.ipc.prefix,
+        domain: base.ipc.domain,
+    };
+    match feed::feed(&options, &stop) {
+        Ok(n) => {
+            eprintln!("hapticd feed: {n} frames written");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("hapticd feed: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn run_listen(
     config: Option<PathBuf>,
     prefix: Option<String>,
@@ -260,15 +339,9 @@ fn run_listen(
     count: Option<u64>,
     duration: Option<f64>,
 ) -> ExitCode {
-    let base = match &config {
-        Some(path) => match Config::load(path) {
-            Ok(c) => c,
-            Err(errors) => {
-                eprint!("{}", check_config::report(path, &errors));
-                return ExitCode::from(check_config::EXIT_INVALID_CONFIG as u8);
-            }
-        },
-        None => Config::default(),
+    let base = match load_or_default(&config) {
+        Ok(c) => c,
+        Err(code) => return code,
     };
     crate::ipc::init_logging();
     let options = listen::ListenOptions {
@@ -283,13 +356,10 @@ fn run_listen(
         count,
         duration,
     };
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        if let Err(e) = signal_hook::flag::register(signal, std::sync::Arc::clone(&stop)) {
-            eprintln!("hapticd listen: cannot handle signals: {e}");
-            return ExitCode::FAILURE;
-        }
-    }
+    let stop = match stop_on_signals() {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
     let mut device = listen::NullDevice::default();
     match listen::listen(&options, &mut device, &stop) {
         Ok(_) => ExitCode::SUCCESS,
@@ -305,6 +375,14 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run { config, hgrm } => crate::run::run(&crate::run::RunOptions { config, hgrm }),
+        Command::Feed {
+            port,
+            wall,
+            rate,
+            vx,
+            wz,
+            config,
+        } => run_feed(port, wall, rate, (vx, 0.0, wz), config),
         Command::Listen {
             config,
             prefix,

@@ -3,5 +3,6 @@
 
 pub mod app;
 pub mod check_config;
+pub mod feed;
 pub mod geometry;
 pub mod listen;
