@@ -5,10 +5,11 @@
 
 mod support;
 
+use hapticd::cli::feed::wall_frame;
 use ipc_types::force::flags;
 use serde_json::Value;
 use std::time::Duration;
-use support::daemon::{Feeder, Pty, Scene, TwistSource, wall_frame};
+use support::daemon::{Feeder, Pty, Scene, TwistSource};
 use support::hapticd;
 
 const WALL_M: f64 = 1.2;

@@ -4,6 +4,7 @@
 
 mod support;
 
+use hapticd::cli::feed::wall_frame;
 use hapticd::collision::Twist;
 use hapticd::config::Config;
 use hapticd::haptics::Law;
@@ -12,7 +13,7 @@ use ipc_types::force::{LawId, flags};
 use ipc_types::wire::{Decoder, Message};
 use serde_json::Value;
 use std::time::Duration;
-use support::daemon::{Feeder, Pty, Scene, TwistSource, wall_frame};
+use support::daemon::{Feeder, Pty, Scene, TwistSource};
 
 const WALL_M: f64 = 1.2;
 /// Fast enough that the wall is reached within the 5 s horizon.

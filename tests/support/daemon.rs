@@ -93,8 +93,6 @@ impl Pty {
     }
 }
 
-pub use hapticd::cli::feed::wall_frame;
-
 /// A thread writing what `make` returns to the pty master every `period`, until
 /// stopped or the pty goes away. Extra bytes can be injected between frames.
 pub struct Feeder {
