@@ -18,6 +18,7 @@ pub mod ingest;
 pub mod ipc;
 pub mod perception;
 pub mod platform;
+pub mod record;
 pub mod rt;
 pub mod run;
 pub mod telemetry;

@@ -28,6 +28,20 @@ enum Command {
         /// Write an HdrHistogram interval log of the latency histograms to FILE.
         #[arg(long, value_name = "FILE")]
         hgrm: Option<PathBuf>,
+        /// Record the raw frames, twists and force samples to FILE, for `hapticd replay`.
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
+    },
+    /// Replay a recording through the pipeline on its recorded clock, deterministically.
+    Replay {
+        /// The recording (`hapticd run --record`).
+        file: PathBuf,
+        /// Pace the replay in real time instead of as fast as possible.
+        #[arg(long)]
+        realtime: bool,
+        /// Write every replayed sample as a JSON line here.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
     },
     /// The reference driver: subscribe to the force samples, show them, and command
     /// zero force when they stop (watchdog).
@@ -330,6 +344,42 @@ fn run_feed(
     }
 }
 
+fn run_replay(file: &std::path::Path, realtime: bool, out: Option<&std::path::Path>) -> ExitCode {
+    let recording = match crate::record::replay::Recording::load(file) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("hapticd replay: {}: {e}", file.display());
+            return ExitCode::FAILURE;
+        }
+    };
+    let replayed = crate::record::replay::replay(&recording, realtime);
+    if let Some(path) = out {
+        let mut text = String::new();
+        for r in &replayed {
+            let s = &r.sample;
+            text.push_str(&serde_json::json!({
+                "t": s.stamp_ns, "seq": s.seq, "magnitude": s.magnitude_n, "force": s.force_n,
+                "flags": s.flags, "law": s.law, "path_length": s.path_length_m, "sensor": s.threat_sensor,
+            }).to_string());
+            text.push('\n');
+        }
+        if let Err(e) = std::fs::write(path, text) {
+            eprintln!("hapticd replay: {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    }
+    let worst = replayed
+        .iter()
+        .map(|r| (f64::from(r.sample.magnitude_n) - r.recorded.magnitude).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "replayed {} force samples from {}; largest difference from the recorded force {worst:.4} N",
+        replayed.len(),
+        file.display()
+    );
+    ExitCode::SUCCESS
+}
+
 fn run_listen(
     config: Option<PathBuf>,
     prefix: Option<String>,
@@ -374,7 +424,20 @@ fn run_listen(
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { config, hgrm } => crate::run::run(&crate::run::RunOptions { config, hgrm }),
+        Command::Run {
+            config,
+            hgrm,
+            record,
+        } => crate::run::run(&crate::run::RunOptions {
+            config,
+            hgrm,
+            record,
+        }),
+        Command::Replay {
+            file,
+            realtime,
+            out,
+        } => run_replay(&file, realtime, out.as_deref()),
         Command::Feed {
             port,
             wall,

@@ -6,6 +6,7 @@
 //! reckoning and judged again against the path of the current twist.
 
 pub mod odometry;
+pub mod stage;
 pub mod store;
 
 use crate::collision::bearing::{BeamModel, Reading};

@@ -6,6 +6,7 @@
 use crate::config::{Config, RtConfig};
 use crate::haptics::tick::{HapticTick, LoopConfig, Snapshot};
 use crate::ipc::{Ipc, IpcError, publish};
+use crate::record::{Entry, RecordTx};
 use crate::rt;
 use crate::telemetry::{Counters, LoopRecorder, Metric};
 use crate::time::monotonic_ns;
@@ -29,6 +30,9 @@ pub struct HapticThread {
     pub counters: Arc<Counters>,
     /// Set to stop.
     pub shutdown: Arc<AtomicBool>,
+    /// Where to record the published samples (`--record`); a lock-free, non-allocating
+    /// hand-over to the writer thread.
+    pub record: Option<RecordTx>,
 }
 
 /// Asks for what `[rt]` wants; each refusal gets one warning and the loop runs on.
@@ -112,6 +116,9 @@ impl HapticThread {
             let events = tick.tick(woke, dt, self.handoff.read(), &mut sample);
             if publish(&publisher, sample).is_err() {
                 Counters::bump(&self.counters.publish_failures);
+            }
+            if let Some(r) = &self.record {
+                r.send(Entry::Force(sample));
             }
             let done = monotonic_ns();
             if let Some(arrival) = events.first_use_of_frame {

@@ -31,6 +31,8 @@ pub struct RunOptions {
     pub config: PathBuf,
     /// Write an HdrHistogram interval log here.
     pub hgrm: Option<PathBuf>,
+    /// Record the inputs and the force samples here, for `hapticd replay`.
+    pub record: Option<PathBuf>,
 }
 
 /// How often the watcher looks at the configuration file.
@@ -185,6 +187,15 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         reporter = reporter.with_hgrm(log);
     }
 
+    let (record, record_writer) = match &options.record {
+        Some(path) => {
+            let (tx, writer) =
+                crate::record::start(path, &config.to_toml_string(), Arc::clone(&counters))
+                    .map_err(|e| anyhow::anyhow!("--record {}: {e}", path.display()))?;
+            (Some(tx), Some(writer))
+        }
+        None => (None, None),
+    };
     let (frames_tx, frames_rx) = crossbeam_channel::bounded(64);
     let (loop_reload_tx, loop_reload_rx) = crossbeam_channel::bounded(4);
     let (perception_reload_tx, perception_reload_rx) = crossbeam_channel::bounded(4);
@@ -204,6 +215,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         recorder: Arc::clone(&shared),
         counters: Arc::clone(&counters),
         shutdown: Arc::clone(&shutdown),
+        record: record.clone(),
     };
     let perception = std::thread::Builder::new()
         .name("hapticd-perception".into())
@@ -215,6 +227,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         recorder: loop_recorder,
         counters: Arc::clone(&counters),
         shutdown: Arc::clone(&shutdown),
+        record,
     };
     let haptic = std::thread::Builder::new()
         .name("hapticd-loop".into())
@@ -289,6 +302,13 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         Err(_) => tracing::error!("perception panicked"),
     }
     let _ = ingest.join();
+    if let Some(writer) = record_writer {
+        match writer.join() {
+            Ok(Ok(n)) => tracing::info!("recorded {n} entries"),
+            Ok(Err(e)) => tracing::error!("recording failed: {e}"),
+            Err(_) => tracing::error!("the recorder panicked"),
+        }
+    }
     reporter_stop.store(true, Ordering::Relaxed);
     let mut reporter = reporter_thread
         .join()

@@ -9,6 +9,8 @@ use crate::haptics::tick::Snapshot;
 use crate::ingest::IngestEvent;
 use crate::ipc::{Ipc, IpcError, publish, receive_newest};
 use crate::perception::Perception;
+use crate::perception::stage::PerceptionStage;
+use crate::record::{Entry, RecordTx};
 use crate::telemetry::{Counters, Metric, SharedRecorder};
 use crate::time::monotonic_ns;
 use crossbeam_channel::{Receiver, RecvTimeoutError};
@@ -37,6 +39,8 @@ pub struct PerceptionThread {
     pub counters: Arc<Counters>,
     /// Set to stop.
     pub shutdown: Arc<AtomicBool>,
+    /// Where to record inputs and evaluations (`--record`).
+    pub record: Option<RecordTx>,
 }
 
 fn obstacle_set(p: &Perception, seq: u64, now: u64, range_seq: u32) -> ObstacleSet {
@@ -79,24 +83,22 @@ impl PerceptionThread {
         )?;
         let twists = ipc.twist_subscriber()?;
         let obstacles = ipc.obstacles_publisher()?;
-        let mut perception = Perception::new(&self.config);
-        let mut snap = Snapshot::default();
+        let mut stage = PerceptionStage::new(&self.config);
         let mut pending_frames = [0u64; 16];
         let mut evaluations = 0u64;
         while !self.shutdown.load(Ordering::Relaxed) {
             let mut changed = false;
             let mut n_pending = 0;
-            let mut take = |event: IngestEvent, snap: &mut Snapshot, p: &mut Perception| match event
-            {
+            let mut take = |event: IngestEvent, stage: &mut PerceptionStage| match event {
                 IngestEvent::Frame {
                     frame,
                     arrival_ns,
                     interval_ns,
                 } => {
-                    p.take_frame(&frame, arrival_ns);
-                    snap.frame_seq = u32::from(frame.seq);
-                    snap.frame_arrival_ns = arrival_ns;
-                    snap.link_up = true;
+                    stage.frame(&frame, arrival_ns);
+                    if let Some(r) = &self.record {
+                        r.send(Entry::Frame { frame, arrival_ns });
+                    }
                     if let Some(i) = interval_ns {
                         self.recorder.record(Metric::SerialInterval, i);
                     }
@@ -106,48 +108,62 @@ impl PerceptionThread {
                     }
                     true
                 }
-                IngestEvent::Up { .. } => {
-                    snap.link_up = true;
+                IngestEvent::Up { at_ns, .. } => {
+                    stage.link(true);
+                    if let Some(r) = &self.record {
+                        r.send(Entry::Link { up: true, at_ns });
+                    }
                     true
                 }
-                IngestEvent::Down { .. } => {
-                    snap.link_up = false;
+                IngestEvent::Down { at_ns, .. } => {
+                    stage.link(false);
+                    if let Some(r) = &self.record {
+                        r.send(Entry::Link { up: false, at_ns });
+                    }
                     true
                 }
                 IngestEvent::Reply { .. } => false,
             };
             match self.frames.recv_timeout(POLL) {
-                Ok(event) => changed |= take(event, &mut snap, &mut perception),
+                Ok(event) => changed |= take(event, &mut stage),
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => break,
             }
             while let Ok(event) = self.frames.try_recv() {
-                changed |= take(event, &mut snap, &mut perception);
+                changed |= take(event, &mut stage);
             }
             if let Some(t) = receive_newest(&twists)? {
-                let now = monotonic_ns();
-                perception.take_twist(Twist::new(t.vx_mps, t.vy_mps, t.wz_radps), now);
-                snap.twist_ns = now;
+                let (twist, received_ns) =
+                    (Twist::new(t.vx_mps, t.vy_mps, t.wz_radps), monotonic_ns());
+                stage.twist(twist, received_ns);
+                if let Some(r) = &self.record {
+                    r.send(Entry::Twist { twist, received_ns });
+                }
                 changed = true;
             }
             if let Ok(config) = self.reloads.try_recv() {
-                perception.reconfigure(&config);
+                stage.reconfigure(&config);
                 changed = true;
             }
             if !changed {
                 continue;
             }
             let now = monotonic_ns();
-            snap.threat = perception.evaluate(now);
-            snap.evaluated_ns = now;
+            let snap = stage.evaluate(now);
             self.handoff.write(snap);
             let done = monotonic_ns();
+            if let Some(r) = &self.record {
+                r.send(Entry::Eval {
+                    at_ns: done,
+                    now_ns: now,
+                });
+            }
             for &arrival in &pending_frames[..n_pending] {
                 self.recorder
                     .record(Metric::FrameProcessing, done.saturating_sub(arrival));
             }
             evaluations += 1;
-            let set = obstacle_set(&perception, evaluations, now, snap.frame_seq);
+            let set = obstacle_set(stage.perception(), evaluations, now, snap.frame_seq);
             if publish(&obstacles, set).is_err() {
                 Counters::bump(&self.counters.publish_failures);
             }

@@ -38,6 +38,8 @@ pub struct Counters {
     pub reloads: AtomicU64,
     /// Configuration reloads refused as invalid.
     pub reloads_rejected: AtomicU64,
+    /// Entries the recorder could not keep up with (`--record`).
+    pub record_dropped: AtomicU64,
     /// Whether SCHED_FIFO was granted to the haptic loop.
     pub rt_granted: AtomicBool,
     /// Whether `mlockall` succeeded.
