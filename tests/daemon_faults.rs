@@ -9,40 +9,11 @@ use hapticd::cli::feed::wall_frame;
 use ipc_types::force::flags;
 use serde_json::Value;
 use std::time::Duration;
-use support::daemon::{Feeder, Pty, Scene, TwistSource};
+use support::daemon::{
+    Feeder, Pty, Rig, SPEED, Scene, TwistSource, WALL_M, contiguous, flags_of, magnitude, pushing,
+    seq,
+};
 use support::hapticd;
-
-const WALL_M: f64 = 1.2;
-const SPEED: f64 = 0.3;
-
-fn flags_of(v: &Value) -> u16 {
-    v["flags"].as_u64().unwrap() as u16
-}
-
-fn magnitude(v: &Value) -> f64 {
-    v["magnitude"].as_f64().unwrap()
-}
-
-fn pushing(v: &Value) -> bool {
-    flags_of(v) & (flags::NO_THREAT | flags::STALE_RANGES | flags::STALE_TWIST) == 0
-        && magnitude(v) > 3.0
-}
-
-fn seq(v: &Value) -> u64 {
-    v["seq"].as_u64().unwrap()
-}
-
-fn contiguous(samples: &[Value]) {
-    for w in samples.windows(2) {
-        assert_eq!(
-            seq(&w[1]),
-            seq(&w[0]) + 1,
-            "seq gap: {} then {}",
-            w[0],
-            w[1]
-        );
-    }
-}
 
 /// Points `link` at `target`, atomically, as udev does for /dev/serial/by-id.
 fn point(link: &std::path::Path, target: &std::path::Path) {
@@ -54,26 +25,20 @@ fn point(link: &std::path::Path, target: &std::path::Path) {
 
 #[test]
 fn garbage_on_the_link_is_counted_and_the_pipeline_goes_on() {
-    let scene = Scene::new("junk");
-    let pty = Pty::open();
-    let config = scene.config(&pty.path, "");
-    let _twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
-    let daemon = scene.daemon(&config, &[]);
-    let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, WALL_M)
-    });
-    let listener = scene.listener(0.05);
+    let rig = Rig::start("junk", "", &[]);
+    let daemon = &rig.daemon;
+    let listener = rig.listener(0.05);
     listener.until("pushing back", pushing);
     // Noise, a frame with a flipped bit, a truncated frame, and a foreign protocol.
     let mut flipped = wall_frame(7, WALL_M);
     flipped[5] ^= 0x10;
     let truncated = wall_frame(8, WALL_M)[..10].to_vec();
     for _ in 0..20 {
-        feeder.inject(&[0x13, 0x37, 0xff, 0x00, 0x42, 0x00]);
-        feeder.inject(&flipped);
-        feeder.inject(&truncated);
-        feeder.inject(&[0x00]);
-        feeder.inject(b"$GPGGA,123519,4807.038,N*47\r\n\x00");
+        rig.feeder.inject(&[0x13, 0x37, 0xff, 0x00, 0x42, 0x00]);
+        rig.feeder.inject(&flipped);
+        rig.feeder.inject(&truncated);
+        rig.feeder.inject(&[0x00]);
+        rig.feeder.inject(b"$GPGGA,123519,4807.038,N*47\r\n\x00");
         std::thread::sleep(Duration::from_millis(20));
     }
     let line = daemon.log.wait_for("a report with rejected frames", |l| {
@@ -90,7 +55,6 @@ fn garbage_on_the_link_is_counted_and_the_pipeline_goes_on() {
         "{:?}",
         samples.iter().find(|v| !pushing(v))
     );
-    feeder.stop();
 }
 
 #[test]
@@ -145,20 +109,14 @@ fn a_vanished_serial_device_goes_stale_fades_out_and_recovers() {
 
 #[test]
 fn a_driver_that_dies_and_comes_back_changes_nothing_for_the_daemon() {
-    let scene = Scene::new("drv");
-    let pty = Pty::open();
-    let config = scene.config(&pty.path, "");
-    let _twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
-    let daemon = scene.daemon(&config, &[]);
-    let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, WALL_M)
-    });
-    let first = scene.listener(0.05);
+    let rig = Rig::start("drv", "", &[]);
+    let daemon = &rig.daemon;
+    let first = rig.listener(0.05);
     let seen = first.until("pushing back", pushing);
     let last_seen = seq(seen.last().unwrap());
     first.kill();
     std::thread::sleep(Duration::from_millis(300));
-    let second = scene.listener(0.05);
+    let second = rig.listener(0.05);
     let newest = second
         .sample(Duration::from_secs(10))
         .expect("a sample at once");
@@ -178,20 +136,13 @@ fn a_driver_that_dies_and_comes_back_changes_nothing_for_the_daemon() {
             .iter()
             .all(|l| !l.contains("ERROR"))
     );
-    feeder.stop();
 }
 
 #[test]
 fn when_the_daemon_dies_the_drivers_watchdog_commands_zero_force() {
-    let scene = Scene::new("kill");
-    let pty = Pty::open();
-    let config = scene.config(&pty.path, "");
-    let _twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
-    let daemon = scene.daemon(&config, &[]);
-    let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, WALL_M)
-    });
-    let listener = scene.listener(0.01);
+    let rig = Rig::start("kill", "", &[]);
+    let daemon = &rig.daemon;
+    let listener = rig.listener(0.01);
     listener.until("pushing back", pushing);
     daemon.signal(libc::SIGKILL);
     let event = listener
@@ -200,7 +151,6 @@ fn when_the_daemon_dies_the_drivers_watchdog_commands_zero_force() {
     let v: Value = serde_json::from_str(&event).unwrap();
     assert_eq!(v["force"], serde_json::json!([0.0, 0.0, 0.0]), "{v}");
     assert!(v["waited_ms"].as_f64().unwrap() >= 10.0);
-    feeder.stop();
 }
 
 #[test]
@@ -219,19 +169,13 @@ fn an_invalid_config_at_start_exits_2_naming_the_key() {
 
 #[test]
 fn an_invalid_config_on_reload_keeps_the_running_one() {
-    let scene = Scene::new("rel");
-    let pty = Pty::open();
-    let config = scene.config(&pty.path, "[haptics]\nlaw = \"linear\"\n");
-    let _twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
-    let daemon = scene.daemon(&config, &[]);
-    let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, WALL_M)
-    });
-    let listener = scene.listener(0.05);
+    let rig = Rig::start("rel", "[haptics]\nlaw = \"linear\"\n", &[]);
+    let (daemon, config) = (&rig.daemon, &rig.config);
+    let listener = rig.listener(0.05);
     listener.until("pushing back", pushing);
-    let good = std::fs::read_to_string(&config).unwrap();
+    let good = std::fs::read_to_string(config).unwrap();
     std::fs::write(
-        &config,
+        config,
         good.replace("law = \"linear\"", "law = \"staircase\"\nslew = nan"),
     )
     .unwrap();
@@ -244,5 +188,4 @@ fn an_invalid_config_on_reload_keeps_the_running_one() {
         .collect();
     contiguous(&samples);
     assert!(samples.iter().all(|v| v["law"] == "linear" && pushing(v)));
-    feeder.stop();
 }

@@ -13,23 +13,14 @@ use ipc_types::force::{LawId, flags};
 use ipc_types::wire::{Decoder, Message};
 use serde_json::Value;
 use std::time::Duration;
-use support::daemon::{Feeder, Pty, Scene, TwistSource};
+use support::daemon::{
+    Feeder, Pty, Rig, SPEED, Scene, TwistSource, WALL_M, contiguous, flags_of, magnitude, unique,
+};
 
-const WALL_M: f64 = 1.2;
-/// Fast enough that the wall is reached within the 5 s horizon.
-const SPEED: f64 = 0.3;
 /// The frames keep saying 1.2 m while dead reckoning carries the wall closer between
 /// them, so the force rises by up to k·v·(frame period) ≈ 4·0.3·0.05 = 0.06 N and falls
 /// back at each frame; allow that and the frame period's jitter.
 const TOLERANCE: f64 = 0.15;
-
-fn flags_of(v: &Value) -> u16 {
-    v["flags"].as_u64().unwrap() as u16
-}
-
-fn magnitude(v: &Value) -> f64 {
-    v["magnitude"].as_f64().unwrap()
-}
 
 /// The force the configured law gives for the wall, computed by the library from the
 /// same frame: path length from the exact model with the worst-case bearing.
@@ -48,13 +39,6 @@ fn expected_force(config: &Config) -> f64 {
     let threat = p.evaluate(1).expect("the wall is in the path");
     let v_max = hapticd::platform::Platform::from_config(config).v_max;
     Law::from_config(&config.haptics, v_max).force(threat.path_length_m, threat.approach_speed_mps)
-}
-
-fn contiguous(samples: &[Value]) {
-    for w in samples.windows(2) {
-        let (a, b) = (w[0]["seq"].as_u64().unwrap(), w[1]["seq"].as_u64().unwrap());
-        assert_eq!(b, a + 1, "seq gap between {a} and {b}");
-    }
 }
 
 #[test]
@@ -132,22 +116,16 @@ fn a_wall_ahead_gives_the_laws_force_and_turning_away_clears_it() {
 
 #[test]
 fn the_law_swaps_while_running_without_a_gap_or_a_step() {
-    let scene = Scene::new("swap");
-    let pty = Pty::open();
-    let config_path = scene.config(&pty.path, "[haptics]\nlaw = \"linear\"\n");
-    let _twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
-    let daemon = scene.daemon(&config_path, &[]);
-    let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, WALL_M)
-    });
-    let listener = scene.listener(0.05);
+    let rig = Rig::start("swap", "[haptics]\nlaw = \"linear\"\n", &[]);
+    let (daemon, config_path) = (&rig.daemon, &rig.config);
+    let listener = rig.listener(0.05);
     listener.until("under the linear law with a threat", |v| {
         v["law"] == "linear" && flags_of(v) & flags::NO_THREAT == 0 && magnitude(v) > 3.0
     });
-    let text = std::fs::read_to_string(&config_path)
+    let text = std::fs::read_to_string(config_path)
         .unwrap()
         .replace("law = \"linear\"", "law = \"staircase\"");
-    std::fs::write(&config_path, text).unwrap();
+    std::fs::write(config_path, text).unwrap();
     let mut samples = listener.until("under the staircase law", |v| {
         v["law"] == LawId::Staircase.name()
     });
@@ -166,7 +144,7 @@ fn the_law_swaps_while_running_without_a_gap_or_a_step() {
             w[1]
         );
     }
-    let mut staircase = Config::load(&config_path).unwrap();
+    let mut staircase = Config::load(config_path).unwrap();
     staircase.haptics.law = hapticd::config::LawKind::Staircase;
     let want = expected_force(&staircase);
     let last = magnitude(samples.last().unwrap());
@@ -174,20 +152,13 @@ fn the_law_swaps_while_running_without_a_gap_or_a_step() {
     daemon
         .log
         .wait_for("saying it reloaded", |l| l.contains("reloaded"));
-    feeder.stop();
 }
 
 #[test]
 fn sigint_prints_the_summary_and_the_hgrm_log_parses() {
-    let scene = Scene::new("sum");
-    let pty = Pty::open();
-    let config_path = scene.config(&pty.path, "");
-    let hgrm = scene.dir.join("latency.hgrm");
-    let _twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
-    let mut daemon = scene.daemon(&config_path, &["--hgrm", hgrm.to_str().unwrap()]);
-    let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, WALL_M)
-    });
+    let hgrm = std::env::temp_dir().join(format!("{}.hgrm", unique("sum")));
+    let mut rig = Rig::start("sum", "", &["--hgrm", hgrm.to_str().unwrap()]);
+    let daemon = &mut rig.daemon;
     // Two report intervals with frames in them.
     daemon.log.wait_for("a report with frames", |l| {
         l.contains("stats #")
@@ -199,7 +170,6 @@ fn sigint_prints_the_summary_and_the_hgrm_log_parses() {
         .wait_for("another report", |l| l.contains("stats #"));
     daemon.signal(libc::SIGINT);
     assert_eq!(daemon.wait(), Some(0));
-    feeder.stop();
     std::thread::sleep(Duration::from_millis(200));
     let table = daemon.out.seen.lock().unwrap().join("\n");
     let header = table
@@ -254,4 +224,5 @@ fn sigint_prints_the_summary_and_the_hgrm_log_parses() {
             "{name} missing in {tags:?}"
         );
     }
+    let _ = std::fs::remove_file(&hgrm);
 }

@@ -36,10 +36,12 @@ pub struct Qos {
     pub nodes: usize,
 }
 
-/// `force`: history 1, so a late driver gets the newest sample at once.
+/// `force`: history 1, so a late driver gets the newest sample at once; a buffer of
+/// 64 samples, so a driver stalled by its scheduler for up to 64 ms loses nothing
+/// (8 caused gaps under load in the end-to-end tests).
 pub const FORCE_QOS: Qos = Qos {
     history: 1,
-    buffer: 8,
+    buffer: 64,
     publishers: 1,
     subscribers: 8,
     nodes: 16,

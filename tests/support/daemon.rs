@@ -472,3 +472,89 @@ impl Drop for Listener {
         let _ = self.child.wait();
     }
 }
+
+/// The wall the usual rig's frames show ahead (m).
+pub const WALL_M: f64 = 1.2;
+/// The usual rig's forward speed (m/s): the wall is reached within the 5 s horizon.
+pub const SPEED: f64 = 0.3;
+
+/// The usual set-up: `hapticd run` on a pseudo-terminal fed with frames of a wall
+/// [`WALL_M`] ahead at 20 Hz, and a base controller publishing [`SPEED`] forward.
+/// Fields drop in order: the daemon first, the scene's files last.
+pub struct Rig {
+    /// The daemon.
+    pub daemon: Daemon,
+    /// The frame writer.
+    pub feeder: Feeder,
+    /// The base controller.
+    pub twist: TwistSource,
+    /// The daemon's serial port.
+    pub pty: Pty,
+    /// The daemon's configuration file.
+    pub config: PathBuf,
+    /// Names and files of the test.
+    pub scene: Scene,
+}
+
+impl Rig {
+    /// Starts the rig named `tag`, with `extra` TOML in the configuration and `args`
+    /// on the daemon's command line.
+    pub fn start(tag: &str, extra: &str, args: &[&str]) -> Self {
+        let scene = Scene::new(tag);
+        let pty = Pty::open();
+        let config = scene.config(&pty.path, extra);
+        let twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
+        let daemon = scene.daemon(&config, args);
+        let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
+            hapticd::cli::feed::wall_frame(seq, WALL_M)
+        });
+        Self {
+            daemon,
+            feeder,
+            twist,
+            pty,
+            config,
+            scene,
+        }
+    }
+
+    /// A listener on the rig's services with a watchdog of `timeout_s`.
+    pub fn listener(&self, timeout_s: f64) -> Listener {
+        self.scene.listener(timeout_s)
+    }
+}
+
+/// The flags of a listener sample.
+pub fn flags_of(v: &serde_json::Value) -> u16 {
+    v["flags"].as_u64().unwrap_or(0) as u16
+}
+
+/// The force magnitude of a listener sample (N).
+pub fn magnitude(v: &serde_json::Value) -> f64 {
+    v["magnitude"].as_f64().unwrap_or(f64::NAN)
+}
+
+/// The sequence number of a listener sample.
+pub fn seq(v: &serde_json::Value) -> u64 {
+    v["seq"].as_u64().unwrap_or(0)
+}
+
+/// A fresh sample with a threat, pushing back with more than 3 N.
+pub fn pushing(v: &serde_json::Value) -> bool {
+    use ipc_types::force::flags;
+    flags_of(v) & (flags::NO_THREAT | flags::STALE_RANGES | flags::STALE_TWIST) == 0
+        && magnitude(v) > 3.0
+}
+
+/// Asserts that the samples follow each other without a gap in seq.
+pub fn contiguous(samples: &[serde_json::Value]) {
+    for w in samples.windows(2) {
+        assert_eq!(
+            seq(&w[1]),
+            seq(&w[0]) + 1,
+            "seq gap: {} then {}",
+            w[0],
+            w[1]
+        );
+    }
+}
