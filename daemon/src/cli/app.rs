@@ -98,6 +98,27 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// A live terminal view of a running daemon: platform, beams, obstacles, path,
+    /// threat, force and loop statistics (q to quit, +/- to zoom).
+    View {
+        /// Take platform, prefix and domain from this configuration.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Service prefix (default: the configuration's ipc.prefix).
+        #[arg(long)]
+        prefix: Option<String>,
+        /// iceoryx2 domain (default: the configuration's ipc.domain).
+        #[arg(long)]
+        domain: Option<String>,
+    },
+    /// Figures as SVG or PNG (by the output's extension).
+    Plot {
+        /// Take the platform, the models and the laws from this configuration.
+        #[arg(long, global = true)]
+        config: Option<PathBuf>,
+        #[command(subcommand)]
+        what: PlotWhat,
+    },
     /// Validate a configuration file and print the effective configuration; exit 2
     /// with every bad key when it is invalid.
     CheckConfig {
@@ -149,6 +170,47 @@ struct Motion {
     /// Exact only: warning time (s); default from the configuration.
     #[arg(long)]
     horizon: Option<f64>,
+}
+
+#[derive(Subcommand)]
+enum PlotWhat {
+    /// The thesis's collision area and the exact model's swept path for a twist, with
+    /// obstacles marked by whether each model has them in the path.
+    Area {
+        /// Forward speed (m/s).
+        #[arg(long, allow_negative_numbers = true)]
+        vx: f64,
+        /// Yaw rate (rad/s).
+        #[arg(long, allow_negative_numbers = true)]
+        wz: f64,
+        /// Sideways speed (m/s).
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+        vy: f64,
+        /// An obstacle X,Y (m); repeat for more.
+        #[arg(long = "obstacle", value_parser = parse_point, allow_hyphen_values = true)]
+        obstacles: Vec<Point2<f64>>,
+        /// Output file, .svg or .png.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Each force law's force against path length.
+    Laws {
+        /// Approach speed the laws are drawn at (m/s).
+        #[arg(long, default_value_t = 0.3)]
+        speed: f64,
+        /// Output file, .svg or .png.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Latency distributions from an `hapticd run --hgrm` interval log.
+    Latency {
+        /// The interval log.
+        #[arg(long)]
+        hgrm: PathBuf,
+        /// Output file, .svg or .png.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -438,6 +500,59 @@ pub fn main() -> ExitCode {
             realtime,
             out,
         } => run_replay(&file, realtime, out.as_deref()),
+        Command::View {
+            config,
+            prefix,
+            domain,
+        } => {
+            let base = match load_or_default(&config) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            crate::ipc::init_logging();
+            let options = crate::view::ViewOptions {
+                prefix: prefix.unwrap_or_else(|| base.ipc.prefix.clone()),
+                domain: domain.unwrap_or_else(|| base.ipc.domain.clone()),
+                config: base,
+            };
+            match crate::view::run(options) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("hapticd view: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Plot { config, what } => {
+            let base = match load_or_default(&config) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            let (result, out) = match what {
+                PlotWhat::Area {
+                    vx,
+                    wz,
+                    vy,
+                    obstacles,
+                    out,
+                } => (
+                    crate::plot::collision_area(&base, Twist::new(vx, vy, wz), &obstacles, &out),
+                    out,
+                ),
+                PlotWhat::Laws { speed, out } => (crate::plot::force_laws(&base, speed, &out), out),
+                PlotWhat::Latency { hgrm, out } => (crate::plot::latency(&hgrm, &out), out),
+            };
+            match result {
+                Ok(()) => {
+                    println!("{}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("hapticd plot: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Feed {
             port,
             wall,

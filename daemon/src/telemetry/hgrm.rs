@@ -175,7 +175,10 @@ mod tests {
         second.record(Metric::FrameToForce, u64::MAX);
 
         {
-            let mut log = HgrmLog::create(&path).expect("create");
+            // The log's base is the test's own clock reading, so the interval times
+            // are exact however loaded the machine is.
+            let file = BufWriter::new(File::create(&path).expect("create"));
+            let mut log = HgrmLog::new(file, base_ns, SystemTime::now()).expect("headers");
             log.write_interval(base_ns, base_ns + 1_000_000_000, &first)
                 .expect("write");
             log.write_interval(base_ns + 1_000_000_000, base_ns + 2_500_000_000, &second)

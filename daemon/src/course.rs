@@ -1,0 +1,178 @@
+//! `hapticd course`: the thesis's question, measured. Every scenario is driven by the
+//! virtual operator through the whole pipeline in simulated time, faster than real
+//! time, for each collision model, bearing (axis, worst case, worst case with the
+//! free-space trim) and force law; the table says whether the feedback prevented the
+//! collision, the closest the platform came, how long the course took and how hard
+//! the device pushed.
+
+use crate::config::{BearingMode, Config, LawKind, ModelKind};
+use crate::sim::closed_loop::ClosedLoop;
+use crate::sim::scenario::Scenario;
+use serde::Serialize;
+
+/// One combination of the collision stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Combo {
+    /// `collision.model`.
+    pub model: ModelKind,
+    /// `collision.bearing`.
+    pub bearing: BearingMode,
+    /// `collision.free_space_trim` (only meaningful with the worst case).
+    pub trim: bool,
+}
+
+/// The combinations the course runs: each model with axis, worst case, and worst case
+/// with the trim.
+pub const COMBOS: [Combo; 6] = [
+    Combo { model: ModelKind::Thesis, bearing: BearingMode::Axis, trim: false },
+    Combo { model: ModelKind::Thesis, bearing: BearingMode::WorstCase, trim: false },
+    Combo { model: ModelKind::Thesis, bearing: BearingMode::WorstCase, trim: true },
+    Combo { model: ModelKind::Exact, bearing: BearingMode::Axis, trim: false },
+    Combo { model: ModelKind::Exact, bearing: BearingMode::WorstCase, trim: false },
+    Combo { model: ModelKind::Exact, bearing: BearingMode::WorstCase, trim: true },
+];
+
+/// The laws the course runs.
+pub const LAWS: [LawKind; 4] = [
+    LawKind::Linear,
+    LawKind::Exponential,
+    LawKind::IncreasingLinear,
+    LawKind::Staircase,
+];
+
+/// How one run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    /// Scenario name.
+    pub scenario: String,
+    /// Collision model.
+    pub model: ModelKind,
+    /// Bearing.
+    pub bearing: BearingMode,
+    /// Free-space trim on.
+    pub trim: bool,
+    /// Force law.
+    pub law: LawKind,
+    /// The platform hit something.
+    pub collided: bool,
+    /// The goal was reached.
+    pub finished: bool,
+    /// Smallest clearance to any obstacle (m).
+    pub min_clearance_m: f64,
+    /// Time to reach the goal (s), if it was reached.
+    pub time_to_finish_s: Option<f64>,
+    /// Simulated time at the end of the run (s).
+    pub time_s: f64,
+    /// Largest force (N).
+    pub peak_force_n: f64,
+    /// Mean force over the run (N).
+    pub mean_force_n: f64,
+}
+
+/// Runs one scenario under one combination and law.
+pub fn run_one(base: &Config, scenario: &Scenario, combo: Combo, law: LawKind) -> Result<Row, crate::sim::SimError> {
+    let mut config = base.clone();
+    config.collision.model = combo.model;
+    config.collision.bearing = combo.bearing;
+    config.collision.free_space_trim = combo.trim;
+    config.haptics.law = law;
+    let mut run = ClosedLoop::new(scenario, &config)?;
+    let (mut sum, mut n) = (0.0, 0u64);
+    while !run.over() {
+        sum += f64::from(run.tick().magnitude_n);
+        n += 1;
+    }
+    let o = run.outcome();
+    Ok(Row {
+        scenario: o.scenario,
+        model: combo.model,
+        bearing: combo.bearing,
+        trim: combo.trim,
+        law,
+        collided: o.collided,
+        finished: o.goal_reached && !o.collided,
+        min_clearance_m: o.min_clearance_m,
+        time_to_finish_s: o.goal_s,
+        time_s: o.time_s,
+        peak_force_n: o.peak_force_n,
+        mean_force_n: if n == 0 { 0.0 } else { sum / n as f64 },
+    })
+}
+
+/// Runs every scenario under every combination and law, on `threads` threads; the
+/// rows come back in a fixed order (scenario, combination, law) whatever the threads.
+pub fn run_all(base: &Config, scenarios: &[Scenario], threads: usize) -> Result<Vec<Row>, crate::sim::SimError> {
+    let jobs: Vec<(usize, &Scenario, Combo, LawKind)> = scenarios
+        .iter()
+        .flat_map(|s| COMBOS.iter().flat_map(move |&c| LAWS.iter().map(move |&l| (s, c, l))))
+        .enumerate()
+        .map(|(i, (s, c, l))| (i, s, c, l))
+        .collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results = std::sync::Mutex::new(Vec::with_capacity(jobs.len()));
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(index, s, c, l)) = jobs.get(i) else { break };
+                    let row = run_one(base, s, c, l);
+                    if let Ok(mut r) = results.lock() {
+                        r.push((index, row));
+                    }
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, r)| r).collect()
+}
+
+fn bearing_name(r: &Row) -> &'static str {
+    match (r.bearing, r.trim) {
+        (BearingMode::Axis, _) => "axis",
+        (BearingMode::WorstCase, false) => "worst_case",
+        (BearingMode::WorstCase, true) => "worst_case+trim",
+    }
+}
+
+fn model_name(m: ModelKind) -> &'static str {
+    match m {
+        ModelKind::Thesis => "thesis",
+        ModelKind::Exact => "exact",
+    }
+}
+
+fn law_name(l: LawKind) -> &'static str {
+    match l {
+        LawKind::Linear => "linear",
+        LawKind::Exponential => "exponential",
+        LawKind::IncreasingLinear => "increasing_linear",
+        LawKind::Staircase => "staircase",
+    }
+}
+
+/// The rows as a Markdown table.
+pub fn table(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "| scenario | model | bearing | law | collision | finished | min clearance m | time to finish s | peak N | mean N |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.3} | {} | {:.2} | {:.2} |\n",
+            r.scenario,
+            model_name(r.model),
+            bearing_name(r),
+            law_name(r.law),
+            if r.collided { "**yes**" } else { "no" },
+            if r.finished { "yes" } else { "no" },
+            r.min_clearance_m,
+            r.time_to_finish_s.map_or("—".to_owned(), |t| format!("{t:.1}")),
+            r.peak_force_n,
+            r.mean_force_n,
+        ));
+    }
+    out
+}

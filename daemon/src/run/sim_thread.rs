@@ -1,0 +1,139 @@
+//! The simulator as the daemon's source (`source.ranges = "sim"`, the shipped
+//! default): a thread that moves the simulated platform in real time, sends its wire
+//! frames through the real decoder into the pipeline exactly as the serial ingest
+//! would, and publishes the twist on `<prefix>/twist` as the base controller would.
+//! With `source.twist = "sim"` the virtual operator drives, feeling the force from
+//! `<prefix>/force` like a driver; with `"ipc"` the simulated platform follows the
+//! twist someone else publishes (a joystick, say). A finished or crashed course starts
+//! again.
+
+use crate::collision::Twist;
+use crate::config::{Config, TwistSource};
+use crate::ingest::IngestEvent;
+use crate::ipc::{Ipc, IpcError, publish, receive_newest};
+use crate::rt::sleep_until;
+use crate::sim::operator::Operator;
+use crate::sim::scenario::Scenario;
+use crate::sim::{SimError, Simulator};
+use crate::telemetry::Counters;
+use crate::time::monotonic_ns;
+use crossbeam_channel::Sender;
+use ipc_types::force::ForceSample;
+use ipc_types::wire::{Decoder, Message};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why the simulator source stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum SimSourceError {
+    /// The scenario or simulator could not start.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The scenario could not be found.
+    #[error(transparent)]
+    Scenario(#[from] crate::sim::scenario::ScenarioError),
+    /// The services could not be opened.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+}
+
+/// Step of the simulated world (ns).
+const STEP_NS: u64 = 1_000_000;
+
+/// Everything the thread needs, moved into it.
+pub struct SimThread {
+    /// The configuration at start.
+    pub config: Config,
+    /// Where the decoded frames go, as from the serial ingest.
+    pub frames: Sender<IngestEvent>,
+    /// The daemon's counters.
+    pub counters: Arc<Counters>,
+    /// Set to stop.
+    pub shutdown: Arc<AtomicBool>,
+}
+
+impl SimThread {
+    /// Runs the simulator until shutdown.
+    pub fn run(self) -> Result<(), SimSourceError> {
+        let scenario = Scenario::from_config(&self.config.sim)?;
+        let ipc = Ipc::open(&self.config.ipc.prefix, &self.config.ipc.domain, "hapticd-sim")?;
+        let twist_pub = ipc.twist_publisher()?;
+        let (forces, twists) = match self.config.source.twist {
+            TwistSource::Sim => (Some(ipc.force_subscriber()?), None),
+            TwistSource::Ipc => (None, Some(ipc.twist_subscriber()?)),
+        };
+        tracing::info!(
+            "simulator: scenario {} ({}), twist from {:?}",
+            scenario.name,
+            scenario.description,
+            self.config.source.twist
+        );
+        let _ = self.frames.send(IngestEvent::Up { attempts: 1, at_ns: monotonic_ns() });
+        self.counters.serial_up.store(true, Ordering::Relaxed);
+        let mut laps = 0u64;
+        while !self.shutdown.load(Ordering::Relaxed) {
+            let mut sim = Simulator::new(&scenario, &self.config)?;
+            let mut operator = Operator::new(&scenario, &self.config);
+            let mut decoder = Decoder::new();
+            let mut felt = ForceSample::default();
+            let mut command = Twist::default();
+            let mut last_frame_ns = None::<u64>;
+            let mut deadline = monotonic_ns();
+            while !self.shutdown.load(Ordering::Relaxed) && !sim.finished() {
+                deadline += STEP_NS;
+                sleep_until(deadline);
+                if let Some(f) = &forces {
+                    if let Ok(Some(s)) = receive_newest(f) {
+                        felt = s;
+                    }
+                    command = operator.command(sim.time_ns(), &sim.pose(), &felt);
+                } else if let Some(t) = &twists
+                    && let Ok(Some(t)) = receive_newest(t)
+                {
+                    command = Twist::new(t.vx_mps, t.vy_mps, t.wz_radps);
+                }
+                let step = sim.step(STEP_NS, command);
+                for f in step.frames() {
+                    decoder.feed(f.bytes(), |m| {
+                        if let Ok(Message::Range(frame)) = m {
+                            let arrival_ns = monotonic_ns();
+                            Counters::bump(&self.counters.frames_accepted);
+                            let interval_ns = last_frame_ns.map(|p| arrival_ns.saturating_sub(p));
+                            last_frame_ns = Some(arrival_ns);
+                            if self
+                                .frames
+                                .try_send(IngestEvent::Frame { frame, arrival_ns, interval_ns })
+                                .is_err()
+                            {
+                                Counters::bump(&self.counters.frames_dropped);
+                            }
+                        }
+                    });
+                }
+                if forces.is_some() && step.twist_due {
+                    let mut sample = step.twist_sample();
+                    sample.stamp_ns = monotonic_ns();
+                    let _ = publish(&twist_pub, sample);
+                }
+                if forces.is_some() && operator.done() && step.twist == Twist::default() {
+                    break;
+                }
+            }
+            laps += 1;
+            tracing::info!(
+                "simulator: lap {laps} of {} ended after {:.1} s: {}, min clearance {:.3} m",
+                scenario.name,
+                sim.time_ns() as f64 * 1e-9,
+                if sim.collided() {
+                    "COLLISION"
+                } else if sim.goal_reached() {
+                    "goal reached"
+                } else {
+                    "time limit"
+                },
+                sim.min_clearance_m()
+            );
+        }
+        Ok(())
+    }
+}
