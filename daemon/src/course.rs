@@ -24,12 +24,36 @@ pub struct Combo {
 /// The combinations the course runs: each model with axis, worst case, and worst case
 /// with the trim.
 pub const COMBOS: [Combo; 6] = [
-    Combo { model: ModelKind::Thesis, bearing: BearingMode::Axis, trim: false },
-    Combo { model: ModelKind::Thesis, bearing: BearingMode::WorstCase, trim: false },
-    Combo { model: ModelKind::Thesis, bearing: BearingMode::WorstCase, trim: true },
-    Combo { model: ModelKind::Exact, bearing: BearingMode::Axis, trim: false },
-    Combo { model: ModelKind::Exact, bearing: BearingMode::WorstCase, trim: false },
-    Combo { model: ModelKind::Exact, bearing: BearingMode::WorstCase, trim: true },
+    Combo {
+        model: ModelKind::Thesis,
+        bearing: BearingMode::Axis,
+        trim: false,
+    },
+    Combo {
+        model: ModelKind::Thesis,
+        bearing: BearingMode::WorstCase,
+        trim: false,
+    },
+    Combo {
+        model: ModelKind::Thesis,
+        bearing: BearingMode::WorstCase,
+        trim: true,
+    },
+    Combo {
+        model: ModelKind::Exact,
+        bearing: BearingMode::Axis,
+        trim: false,
+    },
+    Combo {
+        model: ModelKind::Exact,
+        bearing: BearingMode::WorstCase,
+        trim: false,
+    },
+    Combo {
+        model: ModelKind::Exact,
+        bearing: BearingMode::WorstCase,
+        trim: true,
+    },
 ];
 
 /// The laws the course runs.
@@ -70,7 +94,12 @@ pub struct Row {
 }
 
 /// Runs one scenario under one combination and law.
-pub fn run_one(base: &Config, scenario: &Scenario, combo: Combo, law: LawKind) -> Result<Row, crate::sim::SimError> {
+pub fn run_one(
+    base: &Config,
+    scenario: &Scenario,
+    combo: Combo,
+    law: LawKind,
+) -> Result<Row, crate::sim::SimError> {
     let mut config = base.clone();
     config.collision.model = combo.model;
     config.collision.bearing = combo.bearing;
@@ -101,10 +130,18 @@ pub fn run_one(base: &Config, scenario: &Scenario, combo: Combo, law: LawKind) -
 
 /// Runs every scenario under every combination and law, on `threads` threads; the
 /// rows come back in a fixed order (scenario, combination, law) whatever the threads.
-pub fn run_all(base: &Config, scenarios: &[Scenario], threads: usize) -> Result<Vec<Row>, crate::sim::SimError> {
+pub fn run_all(
+    base: &Config,
+    scenarios: &[Scenario],
+    threads: usize,
+) -> Result<Vec<Row>, crate::sim::SimError> {
     let jobs: Vec<(usize, &Scenario, Combo, LawKind)> = scenarios
         .iter()
-        .flat_map(|s| COMBOS.iter().flat_map(move |&c| LAWS.iter().map(move |&l| (s, c, l))))
+        .flat_map(|s| {
+            COMBOS
+                .iter()
+                .flat_map(move |&c| LAWS.iter().map(move |&l| (s, c, l)))
+        })
         .enumerate()
         .map(|(i, (s, c, l))| (i, s, c, l))
         .collect();
@@ -115,7 +152,9 @@ pub fn run_all(base: &Config, scenarios: &[Scenario], threads: usize) -> Result<
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(index, s, c, l)) = jobs.get(i) else { break };
+                    let Some(&(index, s, c, l)) = jobs.get(i) else {
+                        break;
+                    };
                     let row = run_one(base, s, c, l);
                     if let Ok(mut r) = results.lock() {
                         r.push((index, row));
@@ -169,7 +208,8 @@ pub fn table(rows: &[Row]) -> String {
             if r.collided { "**yes**" } else { "no" },
             if r.finished { "yes" } else { "no" },
             r.min_clearance_m,
-            r.time_to_finish_s.map_or("—".to_owned(), |t| format!("{t:.1}")),
+            r.time_to_finish_s
+                .map_or("—".to_owned(), |t| format!("{t:.1}")),
             r.peak_force_n,
             r.mean_force_n,
         ));

@@ -13,6 +13,7 @@
 pub mod cli;
 pub mod collision;
 pub mod config;
+pub mod course;
 pub mod haptics;
 pub mod ingest;
 pub mod ipc;
@@ -22,6 +23,7 @@ pub mod plot;
 pub mod record;
 pub mod rt;
 pub mod run;
+pub mod sim;
 pub mod telemetry;
 pub mod time;
 pub mod view;

@@ -299,7 +299,7 @@ impl Scene {
     /// returns its path.
     pub fn config(&self, port: &Path, extra: &str) -> PathBuf {
         let text = format!(
-            "[serial]\nport = \"{}\"\ngroups = 1\nreopen_min = 0.05\nreopen_max = 0.2\n\n[ipc]\nprefix = \"{}\"\ndomain = \"{}\"\n\n[telemetry]\nreport_every = 0.5\n\n{extra}\n",
+            "[source]\nranges = \"serial\"\ntwist = \"ipc\"\n\n[serial]\nport = \"{}\"\ngroups = 1\nreopen_min = 0.05\nreopen_max = 0.2\n\n[ipc]\nprefix = \"{}\"\ndomain = \"{}\"\n\n[telemetry]\nreport_every = 0.5\n\n{extra}\n",
             port.display(),
             self.prefix,
             self.domain

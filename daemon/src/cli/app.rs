@@ -119,6 +119,22 @@ enum Command {
         #[command(subcommand)]
         what: PlotWhat,
     },
+    /// Drive every scenario headless, faster than real time, for each collision model,
+    /// bearing and law, and print whether the feedback prevented the collision.
+    Course {
+        /// Base configuration (platform, laws, [sim]); model, bearing, trim and law vary.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Only these scenarios (default: every built-in one).
+        #[arg(long = "scenario")]
+        scenarios: Vec<String>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Validate a configuration file and print the effective configuration; exit 2
     /// with every bad key when it is invalid.
     CheckConfig {
@@ -406,6 +422,62 @@ fn run_feed(
     }
 }
 
+fn run_course(
+    config: Option<PathBuf>,
+    names: Vec<String>,
+    json: bool,
+    threads: Option<usize>,
+) -> ExitCode {
+    use crate::sim::scenario::Scenario;
+    let base = match load_or_default(&config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let dir = (!base.sim.scenario_dir.is_empty())
+        .then(|| std::path::PathBuf::from(&base.sim.scenario_dir));
+    let names = if names.is_empty() {
+        dir.as_deref()
+            .map_or_else(Scenario::list, Scenario::list_in)
+    } else {
+        names
+    };
+    let mut scenarios = Vec::new();
+    for name in &names {
+        match Scenario::resolve(name, dir.as_deref()) {
+            Ok(s) => scenarios.push(s),
+            Err(e) => {
+                eprintln!("hapticd course: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let started = std::time::Instant::now();
+    let rows = match crate::course::run_all(&base, &scenarios, threads) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("hapticd course: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).unwrap_or_default()
+        );
+    } else {
+        print!("{}", crate::course::table(&rows));
+    }
+    eprintln!(
+        "{} runs of {} scenarios in {:.1} s of wall time",
+        rows.len(),
+        scenarios.len(),
+        started.elapsed().as_secs_f64()
+    );
+    ExitCode::SUCCESS
+}
+
 fn run_replay(file: &std::path::Path, realtime: bool, out: Option<&std::path::Path>) -> ExitCode {
     let recording = match crate::record::replay::Recording::load(file) {
         Ok(r) => r,
@@ -500,6 +572,12 @@ pub fn main() -> ExitCode {
             realtime,
             out,
         } => run_replay(&file, realtime, out.as_deref()),
+        Command::Course {
+            config,
+            scenarios,
+            json,
+            threads,
+        } => run_course(config, scenarios, json, threads),
         Command::View {
             config,
             prefix,

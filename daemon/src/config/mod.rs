@@ -14,6 +14,7 @@ mod collision;
 mod haptics;
 mod platform;
 mod runtime;
+mod sim;
 mod validate;
 
 pub use collision::{BearingMode, CollisionConfig, ModelKind, RankBy};
@@ -29,6 +30,7 @@ pub use runtime::{
     GROUP_COUNTS, IpcConfig, PerceptionConfig, RangeFilter, RangeSource, RtConfig, SerialConfig,
     SourceConfig, TelemetryConfig, TwistSource,
 };
+pub use sim::{MAX_RAYS, SimConfig};
 pub use validate::{ConfigError, ConfigErrors, Validator};
 
 use serde::{Deserialize, Serialize};
@@ -58,6 +60,8 @@ pub struct Config {
     pub telemetry: TelemetryConfig,
     /// The iceoryx2 services (SPEC §9).
     pub ipc: IpcConfig,
+    /// The built-in simulator and its virtual operator (SPEC §11).
+    pub sim: SimConfig,
 }
 
 /// How many unknown or mistyped keys loading takes out before it gives up.
@@ -111,11 +115,13 @@ impl Config {
         self.sonar.validate(&mut v, "sonar");
         self.collision.validate(&mut v, "collision");
         self.haptics.validate(&mut v, "haptics");
+        self.source.validate(&mut v, "source");
         self.serial.validate(&mut v, "serial");
         self.perception.validate(&mut v, "perception");
         self.rt.validate(&mut v, "rt");
         self.telemetry.validate(&mut v, "telemetry");
         self.ipc.validate(&mut v, "ipc");
+        self.sim.validate(&mut v, "sim");
         v.into_errors()
     }
 

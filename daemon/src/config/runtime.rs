@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RangeSource {
+    /// The built-in simulator (`[sim]`): the default, so everything runs without hardware.
+    Sim,
     /// The Arduino ring on `[serial] port`.
     Serial,
 }
@@ -17,6 +19,9 @@ pub enum RangeSource {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TwistSource {
+    /// The simulator's virtual operator drives, and the simulator publishes the twist
+    /// on `<prefix>/twist` as a base controller would (needs `ranges = "sim"`).
+    Sim,
     /// The iceoryx2 service `<prefix>/twist`, published by the base controller.
     Ipc,
 }
@@ -34,8 +39,8 @@ pub struct SourceConfig {
 impl Default for SourceConfig {
     fn default() -> Self {
         Self {
-            ranges: RangeSource::Serial,
-            twist: TwistSource::Ipc,
+            ranges: RangeSource::Sim,
+            twist: TwistSource::Sim,
         }
     }
 }
@@ -165,6 +170,17 @@ impl Default for IpcConfig {
 
 /// Firing-group counts the firmware supports.
 pub const GROUP_COUNTS: [u8; 6] = [1, 2, 3, 4, 6, 12];
+
+impl SourceConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        if self.twist == TwistSource::Sim && self.ranges != RangeSource::Sim {
+            v.error(
+                format!("{key}.twist"),
+                "\"sim\" needs source.ranges = \"sim\": the virtual operator drives the simulated platform",
+            );
+        }
+    }
+}
 
 impl SerialConfig {
     pub(super) fn validate(&self, v: &mut Validator, key: &str) {

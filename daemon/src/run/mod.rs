@@ -6,9 +6,10 @@
 pub mod haptic_thread;
 pub mod perception_thread;
 pub mod reload;
+pub mod sim_thread;
 
 use crate::cli::check_config::{EXIT_INVALID_CONFIG, report};
-use crate::config::Config;
+use crate::config::{Config, RangeSource};
 use crate::haptics::tick::{LoopConfig, Snapshot};
 use crate::ingest::spawn_ingest;
 use crate::ipc::{self, Ipc, publish};
@@ -201,12 +202,31 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
     let (perception_reload_tx, perception_reload_rx) = crossbeam_channel::bounded(4);
     let (handoff_in, handoff_out) = triple_buffer::triple_buffer(&Snapshot::default());
 
-    let ingest = spawn_ingest(
-        config.serial.clone(),
-        frames_tx,
-        Arc::clone(&counters),
-        Arc::clone(&shutdown),
-    )?;
+    let ingest = match config.source.ranges {
+        RangeSource::Serial => spawn_ingest(
+            config.serial.clone(),
+            frames_tx,
+            Arc::clone(&counters),
+            Arc::clone(&shutdown),
+        )?,
+        RangeSource::Sim => {
+            let sim = sim_thread::SimThread {
+                config: config.clone(),
+                frames: frames_tx,
+                counters: Arc::clone(&counters),
+                shutdown: Arc::clone(&shutdown),
+            };
+            let stop = Arc::clone(&shutdown);
+            std::thread::Builder::new()
+                .name("hapticd-sim".into())
+                .spawn(move || {
+                    if let Err(e) = sim.run() {
+                        tracing::error!("simulator: {e}");
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                })?
+        }
+    };
     let perception = PerceptionThread {
         config: config.clone(),
         frames: frames_rx,
@@ -234,9 +254,13 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         .spawn(move || haptic.run())?;
 
     tracing::info!(
-        "hapticd running: config {}, serial {}, services {}/{{force,obstacles,stats,twist}}, model {:?}, law {:?}",
+        "hapticd running: config {}, ranges from {:?} ({}), services {}/{{force,obstacles,stats,twist}}, model {:?}, law {:?}",
         options.config.display(),
-        config.serial.port,
+        config.source.ranges,
+        match config.source.ranges {
+            RangeSource::Serial => config.serial.port.as_str(),
+            RangeSource::Sim => config.sim.scenario.as_str(),
+        },
         config.ipc.prefix,
         config.collision.model,
         config.haptics.law

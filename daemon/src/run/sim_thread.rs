@@ -56,7 +56,11 @@ impl SimThread {
     /// Runs the simulator until shutdown.
     pub fn run(self) -> Result<(), SimSourceError> {
         let scenario = Scenario::from_config(&self.config.sim)?;
-        let ipc = Ipc::open(&self.config.ipc.prefix, &self.config.ipc.domain, "hapticd-sim")?;
+        let ipc = Ipc::open(
+            &self.config.ipc.prefix,
+            &self.config.ipc.domain,
+            "hapticd-sim",
+        )?;
         let twist_pub = ipc.twist_publisher()?;
         let (forces, twists) = match self.config.source.twist {
             TwistSource::Sim => (Some(ipc.force_subscriber()?), None),
@@ -68,7 +72,10 @@ impl SimThread {
             scenario.description,
             self.config.source.twist
         );
-        let _ = self.frames.send(IngestEvent::Up { attempts: 1, at_ns: monotonic_ns() });
+        let _ = self.frames.send(IngestEvent::Up {
+            attempts: 1,
+            at_ns: monotonic_ns(),
+        });
         self.counters.serial_up.store(true, Ordering::Relaxed);
         let mut laps = 0u64;
         while !self.shutdown.load(Ordering::Relaxed) {
@@ -102,7 +109,11 @@ impl SimThread {
                             last_frame_ns = Some(arrival_ns);
                             if self
                                 .frames
-                                .try_send(IngestEvent::Frame { frame, arrival_ns, interval_ns })
+                                .try_send(IngestEvent::Frame {
+                                    frame,
+                                    arrival_ns,
+                                    interval_ns,
+                                })
                                 .is_err()
                             {
                                 Counters::bump(&self.counters.frames_dropped);
@@ -128,6 +139,8 @@ impl SimThread {
                     "COLLISION"
                 } else if sim.goal_reached() {
                     "goal reached"
+                } else if self.shutdown.load(Ordering::Relaxed) {
+                    "stopped"
                 } else {
                     "time limit"
                 },

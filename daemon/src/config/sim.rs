@@ -1,0 +1,170 @@
+//! `[sim]`: the built-in simulator (SPEC §11): which scenario, the sensor model's
+//! imperfections, the simulated firmware's timing and the virtual operator.
+
+use super::{BeamPattern, Validator};
+use serde::{Deserialize, Serialize};
+
+/// Most rays in one sensor's cone, so a firing stays cheap.
+pub const MAX_RAYS: u32 = 255;
+
+/// `[sim]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// A built-in scenario's name (a file `<name>.toml` in the scenario folder) or the
+    /// path of a scenario file (anything with a `/` or ending in `.toml`).
+    pub scenario: String,
+    /// Folder the built-in names are looked up in; empty: the repository's
+    /// `daemon/scenarios`, as compiled in.
+    pub scenario_dir: String,
+    /// Seed of the simulator's random numbers (noise, dropouts); the same seed gives
+    /// the same frames, byte for byte.
+    pub seed: u64,
+    /// Standard deviation of the Gaussian noise added to each true range before it is
+    /// quantised (m); 0: none.
+    pub noise_m: f64,
+    /// Probability that a sensor's pulse goes missing in one firing, so the frame marks
+    /// it invalid; 0: never.
+    pub dropout: f64,
+    /// Rays cast across each sensor's cone, evenly from edge to edge; 1: the axis only.
+    pub rays: u32,
+    /// The cone the simulated sensors hear with; absent: `sonar.pattern`, the one the
+    /// worst-case bearing assumes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pattern: Option<BeamPattern>,
+    /// One firing group's cycle (s): the MB1000 takes 49 ms per reading.
+    pub group_period: f64,
+    /// How often the simulated base controller publishes its twist (s).
+    pub twist_period: f64,
+    /// The virtual operator's cruise speed (m/s), unless the scenario sets its own.
+    pub speed: f64,
+    /// How strongly the operator eases off (1/N): it drives at
+    /// `speed · max(0, 1 − operator_gain · F)`.
+    pub operator_gain: f64,
+    /// The operator's reaction time (s): it acts on the force felt this long ago.
+    pub operator_delay: f64,
+    /// The operator's hand and the base together change speed at most this fast
+    /// (m/s²); the yaw rate at most twice as fast in rad/s².
+    pub operator_accel: f64,
+    /// Pace the simulator to the wall clock when it feeds the daemon; false runs as
+    /// fast as the machine allows (course runs, tests).
+    pub realtime: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            scenario: "corridor".into(),
+            scenario_dir: String::new(),
+            seed: 1,
+            noise_m: 0.0,
+            dropout: 0.0,
+            rays: 9,
+            pattern: None,
+            group_period: 0.049,
+            twist_period: 0.02,
+            speed: 0.5,
+            operator_gain: 0.2,
+            operator_delay: 0.15,
+            operator_accel: 1.0,
+            realtime: true,
+        }
+    }
+}
+
+impl SimConfig {
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        if self.scenario.is_empty() {
+            v.error(
+                format!("{key}.scenario"),
+                "must name a built-in scenario or a scenario file",
+            );
+        }
+        v.within(format!("{key}.noise_m"), self.noise_m, 0.0..=1.0);
+        v.within(format!("{key}.dropout"), self.dropout, 0.0..=1.0);
+        if !(1..=MAX_RAYS).contains(&self.rays) {
+            v.error(
+                format!("{key}.rays"),
+                format!("must be 1 to {MAX_RAYS} (got {})", self.rays),
+            );
+        }
+        v.within(format!("{key}.group_period"), self.group_period, 0.01..=1.0);
+        v.within(
+            format!("{key}.twist_period"),
+            self.twist_period,
+            0.001..=1.0,
+        );
+        v.within(format!("{key}.speed"), self.speed, 0.01..=10.0);
+        v.within(
+            format!("{key}.operator_gain"),
+            self.operator_gain,
+            0.0..=100.0,
+        );
+        v.within(
+            format!("{key}.operator_delay"),
+            self.operator_delay,
+            0.0..=5.0,
+        );
+        v.within(
+            format!("{key}.operator_accel"),
+            self.operator_accel,
+            0.01..=100.0,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn keys(sim: &SimConfig) -> Vec<String> {
+        let mut v = Validator::default();
+        sim.validate(&mut v, "sim");
+        v.into_errors().into_iter().map(|e| e.key).collect()
+    }
+
+    #[test]
+    fn the_defaults_are_valid() {
+        assert!(keys(&SimConfig::default()).is_empty());
+    }
+
+    #[test]
+    fn every_bad_value_names_its_key() {
+        let bad = SimConfig {
+            scenario: String::new(),
+            noise_m: -0.1,
+            dropout: 1.5,
+            rays: 0,
+            group_period: f64::NAN,
+            twist_period: 0.0,
+            speed: 0.0,
+            operator_gain: -1.0,
+            operator_delay: 9.0,
+            operator_accel: 0.0,
+            ..SimConfig::default()
+        };
+        let got = keys(&bad);
+        for k in [
+            "scenario",
+            "noise_m",
+            "dropout",
+            "rays",
+            "group_period",
+            "twist_period",
+            "speed",
+            "operator_gain",
+            "operator_delay",
+            "operator_accel",
+        ] {
+            assert!(got.contains(&format!("sim.{k}")), "sim.{k} not in {got:?}");
+        }
+    }
+
+    #[test]
+    fn a_pattern_override_parses() {
+        let c = crate::config::Config::from_toml_str("[sim]\npattern = \"A\"\nrays = 3\n").unwrap();
+        assert_eq!(c.sim.pattern, Some(BeamPattern::A));
+        let e = crate::config::Config::from_toml_str("[sim]\nray = 3\n").unwrap_err();
+        assert_eq!(e.0[0].key, "sim.ray");
+    }
+}
