@@ -216,3 +216,55 @@ pub fn table(rows: &[Row]) -> String {
     }
     out
 }
+
+/// One line per scenario and one column per combination: collisions and finished
+/// courses out of the four laws.
+pub fn summary(rows: &[Row]) -> String {
+    let mut out = String::from("| scenario |");
+    for c in &COMBOS {
+        let r = Row {
+            scenario: String::new(),
+            model: c.model,
+            bearing: c.bearing,
+            trim: c.trim,
+            law: LawKind::Linear,
+            collided: false,
+            finished: false,
+            min_clearance_m: 0.0,
+            time_to_finish_s: None,
+            time_s: 0.0,
+            peak_force_n: 0.0,
+            mean_force_n: 0.0,
+        };
+        out.push_str(&format!(" {} {} |", model_name(c.model), bearing_name(&r)));
+    }
+    out.push('\n');
+    out.push_str(&"|---".repeat(COMBOS.len() + 1));
+    out.push_str("|\n");
+    let mut names: Vec<&str> = rows.iter().map(|r| r.scenario.as_str()).collect();
+    names.dedup();
+    for name in names {
+        out.push_str(&format!("| {name} |"));
+        for c in &COMBOS {
+            let of: Vec<&Row> = rows
+                .iter()
+                .filter(|r| {
+                    r.scenario == name
+                        && r.model == c.model
+                        && r.bearing == c.bearing
+                        && r.trim == c.trim
+                })
+                .collect();
+            let hits = of.iter().filter(|r| r.collided).count();
+            let done = of.iter().filter(|r| r.finished).count();
+            let cell = if hits > 0 {
+                format!(" **{hits}/{} hit**, {done} done |", of.len())
+            } else {
+                format!(" 0 hit, {done}/{} done |", of.len())
+            };
+            out.push_str(&cell);
+        }
+        out.push('\n');
+    }
+    out
+}

@@ -131,6 +131,10 @@ enum Command {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Print one line per scenario (collisions and finished runs out of the four
+        /// laws, per model and bearing) instead of one per run.
+        #[arg(long)]
+        summary: bool,
         /// Worker threads (default: the machine's cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -426,6 +430,7 @@ fn run_course(
     config: Option<PathBuf>,
     names: Vec<String>,
     json: bool,
+    summary: bool,
     threads: Option<usize>,
 ) -> ExitCode {
     use crate::sim::scenario::Scenario;
@@ -466,6 +471,8 @@ fn run_course(
             "{}",
             serde_json::to_string_pretty(&rows).unwrap_or_default()
         );
+    } else if summary {
+        print!("{}", crate::course::summary(&rows));
     } else {
         print!("{}", crate::course::table(&rows));
     }
@@ -576,8 +583,9 @@ pub fn main() -> ExitCode {
             config,
             scenarios,
             json,
+            summary,
             threads,
-        } => run_course(config, scenarios, json, threads),
+        } => run_course(config, scenarios, json, summary, threads),
         Command::View {
             config,
             prefix,
