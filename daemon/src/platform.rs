@@ -25,6 +25,13 @@ pub struct Footprint {
 }
 
 impl Footprint {
+    /// The thesis platform's footprint (SPEC §3), the defaults of `[platform]`.
+    pub const THESIS: Self = Self {
+        front: 0.293,
+        back: 0.422,
+        half_width: 0.283,
+    };
+
     /// Whether `p` lies inside or on the boundary.
     pub fn contains(&self, p: Point2<f64>) -> bool {
         (-self.back..=self.front).contains(&p.x)

@@ -10,11 +10,7 @@ use hapticd::collision::{CollisionModel, SweptPath, Twist};
 use hapticd::platform::Footprint;
 use nalgebra::Point2;
 
-const FOOT: Footprint = Footprint {
-    front: 0.293,
-    back: 0.422,
-    half_width: 0.283,
-};
+const FOOT: Footprint = Footprint::THESIS;
 const HORIZON: f64 = 5.0;
 const V_MAX: f64 = 0.8294;
 /// The sweep moves the point at most this far per step (m).

@@ -230,11 +230,7 @@ impl SweptPath for ExactPath {
 mod tests {
     use super::*;
 
-    const FOOT: Footprint = Footprint {
-        front: 0.293,
-        back: 0.422,
-        half_width: 0.283,
-    };
+    const FOOT: Footprint = Footprint::THESIS;
 
     fn assess(vx: f64, vy: f64, wz: f64, x: f64, y: f64) -> Assessment {
         ExactModel::new(FOOT, 5.0)

@@ -78,11 +78,7 @@ pub fn first_contact(
 mod tests {
     use super::*;
 
-    const FOOT: Footprint = Footprint {
-        front: 0.293,
-        back: 0.422,
-        half_width: 0.283,
-    };
+    const FOOT: Footprint = Footprint::THESIS;
 
     #[test]
     fn straight_ahead() {

@@ -117,11 +117,7 @@ mod tests {
     use crate::config::Config;
     use crate::platform::Platform;
 
-    const FOOT: Footprint = Footprint {
-        front: 0.293,
-        back: 0.422,
-        half_width: 0.283,
-    };
+    const FOOT: Footprint = Footprint::THESIS;
 
     #[test]
     fn straight_motion_traces_the_horizon() {
