@@ -46,15 +46,8 @@ enum Command {
     /// The reference driver: subscribe to the force samples, show them, and command
     /// zero force when they stop (watchdog).
     Listen {
-        /// Take prefix, domain and driver_timeout from this configuration.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Service prefix (default: the configuration's ipc.prefix).
-        #[arg(long)]
-        prefix: Option<String>,
-        /// iceoryx2 domain (default: the configuration's ipc.domain).
-        #[arg(long)]
-        domain: Option<String>,
+        #[command(flatten)]
+        services: ServiceArgs,
         /// Watchdog timeout in seconds (default: the configuration's ipc.driver_timeout).
         #[arg(long)]
         timeout: Option<f64>,
@@ -101,15 +94,8 @@ enum Command {
     /// A live terminal view of a running daemon: platform, beams, obstacles, path,
     /// threat, force and loop statistics (q to quit, +/- to zoom).
     View {
-        /// Take platform, prefix and domain from this configuration.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Service prefix (default: the configuration's ipc.prefix).
-        #[arg(long)]
-        prefix: Option<String>,
-        /// iceoryx2 domain (default: the configuration's ipc.domain).
-        #[arg(long)]
-        domain: Option<String>,
+        #[command(flatten)]
+        services: ServiceArgs,
     },
     /// Figures as SVG or PNG (by the output's extension).
     Plot {
@@ -145,6 +131,34 @@ enum Command {
         /// The file to check.
         file: PathBuf,
     },
+}
+
+/// Which daemon's services a client opens.
+#[derive(Args)]
+struct ServiceArgs {
+    /// Take the platform, prefix, domain and driver timeout from this configuration.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Service prefix (default: the configuration's ipc.prefix).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// iceoryx2 domain (default: the configuration's ipc.domain).
+    #[arg(long)]
+    domain: Option<String>,
+}
+
+impl ServiceArgs {
+    /// The configuration, with the prefix and domain the command line asks for.
+    fn resolve(self) -> Result<Config, ExitCode> {
+        let mut config = load_or_default(&self.config)?;
+        if let Some(p) = self.prefix {
+            config.ipc.prefix = p;
+        }
+        if let Some(d) = self.domain {
+            config.ipc.domain = d;
+        }
+        Ok(config)
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -522,22 +536,20 @@ fn run_replay(file: &std::path::Path, realtime: bool, out: Option<&std::path::Pa
 }
 
 fn run_listen(
-    config: Option<PathBuf>,
-    prefix: Option<String>,
-    domain: Option<String>,
+    services: ServiceArgs,
     timeout: Option<f64>,
     jsonl: bool,
     count: Option<u64>,
     duration: Option<f64>,
 ) -> ExitCode {
-    let base = match load_or_default(&config) {
+    let base = match services.resolve() {
         Ok(c) => c,
         Err(code) => return code,
     };
     crate::ipc::init_logging();
     let options = listen::ListenOptions {
-        prefix: prefix.unwrap_or(base.ipc.prefix),
-        domain: domain.unwrap_or(base.ipc.domain),
+        prefix: base.ipc.prefix,
+        domain: base.ipc.domain,
         driver_timeout: timeout.unwrap_or(base.ipc.driver_timeout),
         output: if jsonl {
             listen::Output::JsonLines
@@ -586,20 +598,16 @@ pub fn main() -> ExitCode {
             summary,
             threads,
         } => run_course(config, scenarios, json, summary, threads),
-        Command::View {
-            config,
-            prefix,
-            domain,
-        } => {
-            let base = match load_or_default(&config) {
+        Command::View { services } => {
+            let config = match services.resolve() {
                 Ok(c) => c,
                 Err(code) => return code,
             };
             crate::ipc::init_logging();
             let options = crate::view::ViewOptions {
-                prefix: prefix.unwrap_or_else(|| base.ipc.prefix.clone()),
-                domain: domain.unwrap_or_else(|| base.ipc.domain.clone()),
-                config: base,
+                prefix: config.ipc.prefix.clone(),
+                domain: config.ipc.domain.clone(),
+                config,
             };
             match crate::view::run(options) {
                 Ok(()) => ExitCode::SUCCESS,
@@ -648,14 +656,12 @@ pub fn main() -> ExitCode {
             config,
         } => run_feed(port, wall, rate, (vx, 0.0, wz), config),
         Command::Listen {
-            config,
-            prefix,
-            domain,
+            services,
             timeout,
             jsonl,
             count,
             duration,
-        } => run_listen(config, prefix, domain, timeout, jsonl, count, duration),
+        } => run_listen(services, timeout, jsonl, count, duration),
         Command::Geometry { config, query } => match run_geometry(config, query) {
             Ok(value) => {
                 println!("{value}");
