@@ -1,12 +1,67 @@
-//! Shared inputs of the hapticd benchmarks: realistic frames of readings, so every
-//! benchmark measures the same work.
+//! The hapticd benchmarks: every figure of SPEC §14 measured side by side with a
+//! reference run in the same invocation, and the failure rows of SPEC §13 exercised
+//! under load. `src/main.rs` is the runner (`hapticd-bench all` writes
+//! `BENCHMARKS.md`); each benchmark is one module here, so the CI test
+//! (`tests/bench_short.rs`) can call the soak and the fuzz directly.
+//!
+//! The plumbing, in the order of the data's way:
+//! - [`scene`]: a pseudo-terminal, a configuration with its own iceoryx2 prefix and
+//!   domain, `hapticd run` and `hapticd listen` as child processes;
+//! - [`source`]: what feeds the daemon (today frames written to the pseudo-terminal
+//!   and a twist publisher; the simulator later);
+//! - [`stats`], [`hgrm`], [`procfs`]: histograms, the daemon's interval log, `/proc`;
+//! - [`report`], [`machine`]: the rows and the machine facts of `BENCHMARKS.md`.
+//!
+//! The benchmarks: [`jitter`], [`latency`], [`processing`], [`shm_udp`], [`cost`],
+//! [`soak`], [`fuzz`]; [`child`] holds the modes in which the runner runs itself as
+//! a publisher or subscriber process.
+
+#![warn(missing_docs)]
+
+pub mod child;
+pub mod cost;
+pub mod fuzz;
+pub mod hgrm;
+pub mod jitter;
+pub mod latency;
+pub mod machine;
+pub mod processing;
+pub mod procfs;
+pub mod report;
+pub mod scene;
+pub mod shm_udp;
+pub mod soak;
+pub mod source;
+pub mod stats;
 
 use hapticd::collision::bearing::Reading;
+use std::path::PathBuf;
+
+/// What every benchmark of one invocation shares.
+#[derive(Debug)]
+pub struct Ctx {
+    /// The `hapticd` binary under test.
+    pub hapticd: PathBuf,
+    /// The runner itself, started again as a child process.
+    pub self_exe: PathBuf,
+    /// Short durations.
+    pub quick: bool,
+    /// What the daemons said about their real-time grants.
+    pub facts: report::Facts,
+}
 
 /// A full ring of twelve readings as the platform sees a cluttered room: a wall ahead
 /// and to the left, a post to the front right, open space behind, one sensor seeing
 /// nothing (beyond max range).
 pub fn cluttered_frame() -> [Reading; 12] {
-    let ranges = [2.4, 3.1, 2.8, 1.9, 0.9, 1.2, 1.1, 1.6, 1.4, 0.8, 6.4, 2.2];
-    std::array::from_fn(|i| Reading::new(i as u8 + 1, ranges[i], 1_000_000 * i as u64))
+    std::array::from_fn(|i| Reading::new(i as u8 + 1, CLUTTERED_RANGES_M[i], 1_000_000 * i as u64))
+}
+
+/// The ranges of [`cluttered_frame`], by sensor id − 1 (m).
+pub const CLUTTERED_RANGES_M: [f64; 12] =
+    [2.4, 3.1, 2.8, 1.9, 0.9, 1.2, 1.1, 1.6, 1.4, 0.8, 6.4, 2.2];
+
+/// Progress on stderr, one line, prefixed so it stands out from child output.
+pub fn progress(msg: impl std::fmt::Display) {
+    eprintln!("[bench] {msg}");
 }

@@ -1,0 +1,216 @@
+//! Range frame to force sample across processes (SPEC §14): the runner writes RANGE
+//! frames to a pseudo-terminal, stamping CLOCK_MONOTONIC just before each write;
+//! `hapticd run` reads the other end; a subscriber process (the runner as a child)
+//! stamps the first `ForceSample` whose `range_seq` is that frame's. The latency is
+//! receive minus write. Its floor is half a tick on average: a frame lands at a
+//! random phase of the 1 ms loop and waits for the next tick, so at quantile q the
+//! floor is q × 1 ms, plus the handoff.
+
+use crate::Ctx;
+use crate::child::Poll;
+use crate::report::{Row, Section, times};
+use crate::scene::{DaemonSettings, Scene};
+use crate::source::{Source, SourceKind};
+use crate::stats::{self, Pcts, ratio};
+use anyhow::{Context, Result};
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// How long.
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    /// Seconds of measurement.
+    pub secs: f64,
+    /// Frames per second written.
+    pub rate_hz: f64,
+}
+
+impl Options {
+    /// The durations of a full or a quick run.
+    pub fn new(quick: bool) -> Self {
+        Self {
+            secs: if quick { 12.0 } else { 60.0 },
+            rate_hz: 50.0,
+        }
+    }
+}
+
+/// Runs the measurement.
+pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
+    let scene = Scene::new("latency", &ctx.hapticd)?;
+    let mut source = Source::open(SourceKind::PtyFeed { rate_hz: o.rate_hz }, &scene)?;
+    let settings = DaemonSettings::default();
+    let config = scene.write_config(&scene.config_text(source.port(), &settings))?;
+    let hgrm = scene.dir.join("latency.hgrm");
+    let hgrm_arg = hgrm.display().to_string();
+    let mut daemon = scene.daemon(&config, &["--hgrm", &hgrm_arg])?;
+    ctx.facts.take_loop_line(&daemon.wait_running()?);
+    let poll = Poll::Sleep20;
+    let mut sub = Command::new(&ctx.self_exe)
+        .args(["child", "force-watch", "--fifo", "--poll", poll.name()])
+        .args(["--prefix", &scene.prefix, "--domain", &scene.domain])
+        .args(["--secs", &(o.secs + 2.0).to_string()])
+        .stdout(Stdio::piped())
+        .stdin(Stdio::null())
+        .spawn()
+        .context("start the force subscriber")?;
+    let mut out = BufReader::new(sub.stdout.take().context("stdout")?);
+    let mut line = String::new();
+    out.read_line(&mut line)?;
+    anyhow::ensure!(line.starts_with("ready"), "subscriber said {line:?}");
+    let sub_fifo = line.contains("fifo=true");
+    let load_before = crate::machine::loadavg();
+    source.start()?;
+    crate::progress(format!(
+        "latency: {} s of frames at {} Hz through the pty",
+        o.secs, o.rate_hz
+    ));
+    // One second to settle, then the measured frames.
+    std::thread::sleep(Duration::from_secs(1));
+    let first_measured = source.frames.load(std::sync::atomic::Ordering::Relaxed);
+    std::thread::sleep(Duration::from_secs_f64(o.secs));
+    let last_measured = source.frames.load(std::sync::atomic::Ordering::Relaxed);
+    let load_after = crate::machine::loadavg();
+    let mut received = HashMap::new();
+    let mut sub_summary = String::new();
+    for l in out.lines() {
+        let l = l?;
+        let w: Vec<&str> = l.split_whitespace().collect();
+        match w.as_slice() {
+            ["frame", r, t] => {
+                if let (Ok(r), Ok(t)) = (r.parse::<u32>(), t.parse::<u64>()) {
+                    received.entry(r).or_insert(t);
+                }
+            }
+            ["samples", ..] => sub_summary = l.clone(),
+            _ => {}
+        }
+    }
+    let _ = sub.wait();
+    let writes = std::mem::take(
+        &mut *source
+            .writes
+            .lock()
+            .map_err(|_| anyhow::anyhow!("poisoned"))?,
+    );
+    drop(source);
+    let (status, summary) = daemon.stop()?;
+    anyhow::ensure!(status.success(), "hapticd exited with {status}");
+    let internal = crate::hgrm::merged(&hgrm, "frame_to_force")?;
+    let mut hist = stats::histogram();
+    let mut missing = 0u64;
+    for (k, (seq, t_write)) in writes.into_iter().enumerate() {
+        let k = k as u64;
+        if k < first_measured || k >= last_measured {
+            continue;
+        }
+        match received.get(&u32::from(seq)) {
+            Some(&t) if t > t_write => stats::record(&mut hist, t - t_write),
+            _ => missing += 1,
+        }
+    }
+    let p = Pcts::of(&hist);
+    let period = 1e6; // ns at 1 kHz
+    let floor = |q: f64| q * period;
+    let internal_p = Pcts::of(&internal);
+    let why = format!(
+        "the floor alone (a frame waits for the next tick) is q × 1 ms; inside the daemon \
+         (arrival → publish) it is already p50 {:.0} µs, p99 {:.0} µs: the ingest and perception \
+         threads run under the normal scheduler and wait for a CPU behind the machine's other \
+         processes (load average {} at the end, on {} cores); the rest is the pty's hand-over \
+         to the reader (a kernel worker) and the subscriber's poll",
+        internal_p.p50 / 1e3,
+        internal_p.p99 / 1e3,
+        crate::machine::loadavg(),
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    let mut rows = Vec::new();
+    for (name, q, ours, goal) in [
+        ("p50", 0.5, p.p50, Some(600_000.0)),
+        ("p99", 0.99, p.p99, Some(1_100_000.0)),
+        ("p99.9", 0.999, p.p999, None),
+    ] {
+        let figure = format!(
+            "frame→force across processes, {name} (source: pty feed at {:.0} Hz)",
+            o.rate_hz
+        );
+        let ours_s = format!("{:.1} µs", ours / 1e3);
+        let ref_s = format!("floor {:.0} µs", floor(q) / 1e3);
+        let r = times(ratio(ours, floor(q)));
+        rows.push(match goal {
+            Some(g) => Row::new(
+                figure,
+                ours_s,
+                ref_s,
+                r,
+                format!("≤ {:.1} ms", g / 1e6),
+                ours <= g,
+                why.clone(),
+            ),
+            None => Row::info(figure, ours_s, ref_s, r),
+        });
+    }
+    let internal = Pcts::of(&internal);
+    let mut s = Section {
+        title: "Range frame to force sample across processes".into(),
+        rows,
+        ..Section::default()
+    };
+    s.rows.push(Row::info(
+        "frame→force inside the daemon (arrival → publish, `--hgrm` frame_to_force)",
+        format!(
+            "p50 {:.1} µs, p99 {:.1} µs",
+            internal.p50 / 1e3,
+            internal.p99 / 1e3
+        ),
+        "same run",
+        "—",
+    ));
+    s.notes.push(format!(
+        "{} frames of a wall 1.2 m ahead written at {} Hz (±20 % jitter, so they land at \
+         every phase of the tick) to the pty master over {} s after 1 s of warm-up; a twist of \
+         0.3 m/s on `<prefix>/twist` at 50 Hz; the daemon at `rt.priority = 80`, 1 kHz, not \
+         pinned (its ingest and perception threads under the normal scheduler). The subscriber \
+         (`hapticd-bench child force-watch`, {}) polls `<prefix>/force` with a 20 µs sleep and \
+         1 ns timer slack between empty polls. {} frames had no matching sample; the subscriber saw \
+         {}. Load average {} before, {} after.",
+        p.count + missing,
+        o.rate_hz,
+        o.secs,
+        if sub_fifo {
+            "SCHED_FIFO 70, as a real-time driver"
+        } else {
+            "SCHED_FIFO refused: normal scheduler"
+        },
+        missing,
+        sub_summary,
+        load_before,
+        load_after
+    ));
+    s.notes.push(format!(
+        "p50/p99/p99.9/max across processes {}; inside the daemon {}. Reference: the floor \
+         q × 1 ms at quantile q (500 µs at p50, 990 µs at p99, 999 µs at p99.9).",
+        p.us(),
+        internal.us()
+    ));
+    s.notes.push(format!(
+        "Daemon summary of the run: {}",
+        crate::scene::summary_counters(&summary)
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    s.commands.push(format!(
+        "{} run --config CONFIG --hgrm latency.hgrm   # rt.priority = 80, rt.rate_hz = 1000, serial.port = the pty",
+        ctx.hapticd.display()
+    ));
+    s.commands.push(format!(
+        "{} child force-watch --fifo --poll sleep20 --prefix P --domain D --secs {}",
+        ctx.self_exe.display(),
+        o.secs + 2.0
+    ));
+    Ok(s)
+}

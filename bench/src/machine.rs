@@ -1,0 +1,156 @@
+//! The machine a run was made on: CPU, cores, kernel, date, and the reference tools'
+//! versions.
+
+use std::process::Command;
+
+/// Facts for the head of `BENCHMARKS.md`.
+#[derive(Debug, Clone)]
+pub struct Machine {
+    /// CPU model (`/proc/cpuinfo`).
+    pub cpu: String,
+    /// Cores this process may run on.
+    pub cores: usize,
+    /// Kernel release and version (`/proc/sys/kernel`).
+    pub kernel: String,
+    /// Date and time (UTC).
+    pub date: String,
+    /// cyclictest's version line, or why it is missing.
+    pub cyclictest: String,
+    /// stress-ng's version line, or why it is missing.
+    pub stress_ng: String,
+}
+
+fn read(path: &str) -> String {
+    std::fs::read_to_string(path)
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_default()
+}
+
+fn version(tool: &str, arg: &str) -> String {
+    match Command::new(tool).arg(arg).output() {
+        Ok(o) => {
+            let text = String::from_utf8_lossy(if o.stdout.is_empty() {
+                &o.stderr
+            } else {
+                &o.stdout
+            })
+            .into_owned();
+            text.lines()
+                .find(|l| l.to_lowercase().contains("version") || l.contains(" V "))
+                .or_else(|| text.lines().next())
+                .unwrap_or("")
+                .trim()
+                .to_owned()
+        }
+        Err(_) => format!("not installed (Debian: apt-get install {})", package(tool)),
+    }
+}
+
+fn package(tool: &str) -> &'static str {
+    if tool == "cyclictest" {
+        "rt-tests"
+    } else {
+        "stress-ng"
+    }
+}
+
+/// Whether `tool` can be started.
+pub fn have(tool: &str) -> bool {
+    Command::new(tool)
+        .arg("--help")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok()
+}
+
+/// The facts now.
+pub fn facts() -> Machine {
+    let cpu = read("/proc/cpuinfo")
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_else(|| "unknown".into());
+    let date = Command::new("date")
+        .args(["-u", "+%Y-%m-%d %H:%M UTC"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+        .unwrap_or_default();
+    Machine {
+        cpu,
+        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        kernel: format!(
+            "Linux {} {}",
+            read("/proc/sys/kernel/osrelease"),
+            read("/proc/sys/kernel/version")
+        ),
+        date,
+        cyclictest: version("cyclictest", "--help"),
+        stress_ng: version("stress-ng", "--version"),
+    }
+}
+
+/// The 1, 5 and 15 minute load averages, as `/proc/loadavg` gives them.
+pub fn loadavg() -> String {
+    read("/proc/loadavg")
+        .split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// CPU time of the whole machine from `/proc/stat`, in clock ticks: (steal, total).
+/// Steal is the time the hypervisor ran something else while a vCPU wanted to run.
+pub fn cpu_ticks() -> (u64, u64) {
+    let stat = read("/proc/stat");
+    let Some(line) = stat.lines().find(|l| l.starts_with("cpu ")) else {
+        return (0, 0);
+    };
+    let v: Vec<u64> = line
+        .split_whitespace()
+        .skip(1)
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    (v.get(7).copied().unwrap_or(0), v.iter().take(8).sum())
+}
+
+/// Milliseconds per clock tick of `/proc/stat`.
+pub fn ms_per_tick() -> f64 {
+    // SAFETY: plain FFI, no pointers.
+    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    if t > 0 { 1000.0 / t as f64 } else { 10.0 }
+}
+
+/// What else happened on the machine while a benchmark ran: load average and the
+/// hypervisor's steal time.
+#[derive(Debug, Clone)]
+pub struct Disturbance {
+    load: String,
+    ticks: (u64, u64),
+}
+
+impl Disturbance {
+    /// Starts watching.
+    pub fn start() -> Self {
+        Self {
+            load: loadavg(),
+            ticks: cpu_ticks(),
+        }
+    }
+
+    /// One sentence for the notes.
+    pub fn finish(&self) -> String {
+        let (steal, total) = cpu_ticks();
+        let ds = steal.saturating_sub(self.ticks.0);
+        let dt = total.saturating_sub(self.ticks.1).max(1);
+        format!(
+            "Machine during this benchmark: load average {} at the start, {} at the end; \
+             hypervisor steal {:.0} ms ({:.2} % of all CPU time).",
+            self.load,
+            loadavg(),
+            ds as f64 * ms_per_tick(),
+            100.0 * ds as f64 / dt as f64
+        )
+    }
+}
