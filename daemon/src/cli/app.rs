@@ -70,7 +70,7 @@ enum Command {
         query: GeometryQuery,
     },
     /// Stand in for the sensor ring and the base controller: write frames of a wall
-    /// ahead to a serial device and publish a constant twist (until the simulator lands).
+    /// ahead to a serial device and publish a constant twist: the serial path without hardware.
     Feed {
         /// The serial device, e.g. one end of `socat -d -d pty,raw,echo=0 pty,raw,echo=0`.
         #[arg(long)]

@@ -1,5 +1,5 @@
 //! `hapticd feed`: a stand-in for the sensor ring and the base controller, for running
-//! the daemon without hardware until the simulator lands. It writes RANGE frames of a
+//! the daemon's serial path without hardware. It writes RANGE frames of a
 //! wall at a fixed distance ahead to a serial device (one end of a pseudo-terminal
 //! pair) and publishes a constant twist on `<prefix>/twist`.
 
