@@ -1,17 +1,20 @@
 //! One 12-reading frame through each collision model and bearing: prepare the path of
-//! the twist, place every reading in its beam, judge it, pick the threat.
+//! the twist, place every reading in its beam, judge it, pick the threat. With the
+//! free-space trim, its memory is full (eight earlier readings per sensor).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use hapticd::collision::bearing::BeamModel;
+use hapticd::collision::bearing::{BeamModel, Evidence};
 use hapticd::collision::threat::{ObstacleSet, evaluate};
 use hapticd::collision::{CollisionModel, Model, Twist};
 use hapticd::config::{BearingMode, Config, ModelKind};
 use hapticd::platform::Platform;
-use hapticd_bench::cluttered_frame;
+use hapticd_bench::{cluttered_frame, cluttered_history};
 use std::hint::black_box;
 
 fn frame(c: &mut Criterion) {
     let readings = cluttered_frame();
+    // The trim's memory as the store hands it over: empty without the trim.
+    let history = cluttered_history();
     let twists = [
         ("straight", Twist::new(0.5, 0.0, 0.0)),
         ("turning", Twist::new(0.4, 0.0, 0.4)),
@@ -33,6 +36,7 @@ fn frame(c: &mut Criterion) {
             for (twist_name, twist) in twists {
                 let id = BenchmarkId::new(format!("{model_name}/{bearing_name}"), twist_name);
                 let mut out = ObstacleSet::default();
+                let earlier = if trim { &history[..] } else { &[] };
                 group.bench_function(id, |b| {
                     b.iter(|| {
                         let path = model.path(black_box(&twist));
@@ -41,6 +45,7 @@ fn frame(c: &mut Criterion) {
                             &platform,
                             &path,
                             black_box(&readings),
+                            &Evidence::of(&platform, black_box(&readings), black_box(earlier)),
                             &mut out,
                         ))
                     })

@@ -57,6 +57,21 @@ pub fn cluttered_frame() -> [Reading; 12] {
     std::array::from_fn(|i| Reading::new(i as u8 + 1, CLUTTERED_RANGES_M[i], 1_000_000 * i as u64))
 }
 
+/// What the trim's memory holds behind [`cluttered_frame`] when the platform has driven
+/// straight at 0.5 m/s: each sensor's eight earlier readings, 125 ms apart, of the same
+/// static scene (ranges as now, the sensor further back), the most the store keeps.
+pub fn cluttered_history() -> Vec<Reading> {
+    (1..=8u32)
+        .flat_map(|k| {
+            cluttered_frame().map(|r| Reading {
+                carried: nalgebra::Isometry2::translation(-0.0625 * f64::from(k), 0.0),
+                stamp_ns: r.stamp_ns.saturating_sub(125_000_000 * u64::from(k)),
+                ..r
+            })
+        })
+        .collect()
+}
+
 /// The ranges of [`cluttered_frame`], by sensor id − 1 (m).
 pub const CLUTTERED_RANGES_M: [f64; 12] =
     [2.4, 3.1, 2.8, 1.9, 0.9, 1.2, 1.1, 1.6, 1.4, 0.8, 6.4, 2.2];

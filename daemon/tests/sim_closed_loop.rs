@@ -107,17 +107,10 @@ fn feedback_slows_the_platform_before_the_wall() {
     let felt = ClosedLoop::new(&scenario, &c).unwrap().run();
     assert!(blind.collided);
     assert!(felt.peak_force_n > 5.0);
-    // Stopped short, or touching at under a fifth of the blind impact speed, and later.
-    if felt.collided {
-        assert!(
-            felt.impact_speed_mps.unwrap() < 0.2 * blind.impact_speed_mps.unwrap(),
-            "{felt:?}"
-        );
-        assert!(
-            felt.collision_s.unwrap() > blind.collision_s.unwrap() + 5.0,
-            "{felt:?}"
-        );
-    }
+    // Stopped short, and held there: at rest the wall stays in the path (the hold), so
+    // the operator does not creep into it.
+    assert!(!felt.collided, "{felt:?}");
+    assert!(felt.min_clearance_m > 0.1, "{felt:?}");
 }
 
 #[test]

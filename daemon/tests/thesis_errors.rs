@@ -1,7 +1,7 @@
 //! The thesis's three errors (SPEC §7.2, §7.3), each on a scenario where the exact
 //! model, checked against the brute-force sweep, gets it right and the thesis does not.
 
-use hapticd::collision::bearing::{BeamModel, Reading};
+use hapticd::collision::bearing::{BeamModel, Evidence, Reading};
 use hapticd::collision::exact::ExactModel;
 use hapticd::collision::thesis::ThesisModel;
 use hapticd::collision::{CollisionModel, SweptPath, Twist, sweep};
@@ -90,8 +90,12 @@ fn an_obstacle_off_the_beam_axis_is_missed_by_axis_and_caught_by_worst_case() {
         mode: BearingMode::Axis,
         ..worst.clone()
     };
-    let on_axis = axis.obstacle(&p, &path, &reading, &[reading]).unwrap();
-    let caught = worst.obstacle(&p, &path, &reading, &[reading]).unwrap();
+    let on_axis = axis
+        .obstacle(&p, &path, &reading, &Evidence::of(&p, &[reading], &[]))
+        .unwrap();
+    let caught = worst
+        .obstacle(&p, &path, &reading, &Evidence::of(&p, &[reading], &[]))
+        .unwrap();
     assert!(!on_axis.assessment.in_path, "{on_axis:?}");
     assert!(caught.assessment.in_path, "{caught:?}");
     assert!(caught.assessment.ttc_s.unwrap() <= real_hit.ttc_s.unwrap() + 1e-12);

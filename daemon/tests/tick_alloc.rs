@@ -56,6 +56,7 @@ fn ten_thousand_ticks_allocate_nothing() {
         sensor: 8,
         stamp_ns: 0,
         in_contact: false,
+        held: false,
     };
     let t0 = 1_000 * MS;
     let snapshot = |k: u64| {

@@ -96,6 +96,20 @@ pub mod flags {
     pub const FAULT: u16 = 1 << 4;
     /// The obstacle is already touching or inside the footprint.
     pub const IN_CONTACT: u16 = 1 << 5;
+    /// The platform is (nearly) at rest: the threat is judged along the direction it
+    /// moves or last moved, so an obstacle it was pushing towards keeps pushing back.
+    pub const HELD: u16 = 1 << 6;
+
+    /// Every flag with its name, lowest bit first.
+    pub const NAMES: [(u16, &str); 7] = [
+        (NO_THREAT, "NO_THREAT"),
+        (STALE_RANGES, "STALE_RANGES"),
+        (STALE_TWIST, "STALE_TWIST"),
+        (SATURATED, "SATURATED"),
+        (FAULT, "FAULT"),
+        (IN_CONTACT, "IN_CONTACT"),
+        (HELD, "HELD"),
+    ];
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! `hapticd geometry`: query the collision models from the command line (SPEC §12.1).
 //! Each query gives one JSON object; a number that does not exist is `null`.
 
-use crate::collision::bearing::{BeamModel, Reading};
+use crate::collision::bearing::{BeamModel, Evidence, Reading};
 use crate::collision::exact::ExactModel;
 use crate::collision::thesis::{Quadrant, ThesisArea, ThesisModel};
 use crate::collision::{CollisionModel, Model, SweptPath, Twist};
@@ -164,7 +164,7 @@ pub fn reading(
     };
     let path = Model::new(model, &platform).path(&twist);
     let reading = Reading::new(sensor, finite("--range", range)?, 0);
-    let o = beam.obstacle(&platform, &path, &reading, &[]);
+    let o = beam.obstacle(&platform, &path, &reading, &Evidence::default());
     let a = o.map(|o| o.assessment).unwrap_or_default();
     Ok(json!({
         "in_path": a.in_path,

@@ -71,15 +71,7 @@ pub struct ListenSummary {
 }
 
 fn flag_names(f: u16) -> String {
-    let names = [
-        (flags::NO_THREAT, "NO_THREAT"),
-        (flags::STALE_RANGES, "STALE_RANGES"),
-        (flags::STALE_TWIST, "STALE_TWIST"),
-        (flags::SATURATED, "SATURATED"),
-        (flags::FAULT, "FAULT"),
-        (flags::IN_CONTACT, "IN_CONTACT"),
-    ];
-    let v: Vec<&str> = names
+    let v: Vec<&str> = flags::NAMES
         .iter()
         .filter(|(b, _)| f & b != 0)
         .map(|(_, n)| *n)

@@ -7,9 +7,12 @@
 
 use super::threat::outranks;
 use super::{Assessment, SweptPath};
-use crate::config::{BeamPattern, BearingMode, Config, RankBy};
+use crate::config::{
+    BeamPattern, BearingMode, Config, MAX_SENSORS_IN_RING, RankBy, SonarConfig, TrimCone,
+};
+use crate::perception::store::HISTORY;
 use crate::platform::{Platform, Sensor};
-use nalgebra::{Isometry2, Point2};
+use nalgebra::{Isometry2, Point2, Vector2};
 
 /// One range reading of one sensor.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,8 +67,10 @@ pub struct BeamModel {
     pub rank: RankBy,
     /// Half-angle of the assumed pattern (rad).
     pub half_angle: f64,
-    /// Half-angle of pattern A, within which a sensor reliably hears a target (rad).
-    pub trim_half_angle: f64,
+    /// The other sensors' cones of the free-space trim: `(up_to, cos²)` by ascending
+    /// `up_to`; a point `|β|` off its own sensor's axis is tested against the cone of
+    /// the first entry with `|β| ≤ up_to`, of squared cosine `cos²` (`collision.trim_cone`).
+    pub trim_cones: [(f64, f64); 3],
     /// Points sampled on the arc besides its two ends.
     pub arc_points: u32,
     /// `collision.free_space_trim`.
@@ -84,7 +89,7 @@ impl BeamModel {
             mode: c.bearing,
             rank: c.rank,
             half_angle: s.half_angle(s.pattern),
-            trim_half_angle: s.half_angle(BeamPattern::A),
+            trim_cones: trim_cones(c.trim_cone, s),
             arc_points: c.arc_points,
             free_space_trim: c.free_space_trim,
             min_range: s.min_range,
@@ -93,15 +98,18 @@ impl BeamModel {
     }
 
     /// The obstacle behind `reading`, or `None` when it sees nothing (at or beyond
-    /// `max_range`, non-finite, or from a sensor the ring does not have). `others` are
-    /// the other sensors' current valid readings, for the free-space trim; the
-    /// reading's own sensor among them is ignored.
+    /// `max_range`, non-finite, or from a sensor the ring does not have).
+    ///
+    /// For the free-space trim, `evidence` holds the sensors' current valid readings
+    /// and their earlier ones within the trim's memory; the reading's own sensor is
+    /// never evidence against itself. An earlier reading counts only against an echo
+    /// that was already there when it was taken (see [`Self::evidence_since`]).
     pub fn obstacle<P: SweptPath>(
         &self,
         platform: &Platform,
         path: &P,
         reading: &Reading,
-        others: &[Reading],
+        evidence: &Evidence,
     ) -> Option<Obstacle> {
         let sensor = platform.sensor(reading.sensor)?;
         let d = reading.range_m;
@@ -125,20 +133,28 @@ impl BeamModel {
             BearingMode::WorstCase => {
                 let n = self.arc_points + 2;
                 let step = 2.0 * self.half_angle / f64::from(n - 1);
-                let kept = (0..n)
-                    .map(|k| carried * sensor.point_at(d, -self.half_angle + step * f64::from(k)))
-                    .filter(|&q| {
-                        !(self.free_space_trim && self.heard_elsewhere(platform, sensor, q, others))
-                    })
-                    .map(judge);
-                kept.reduce(|best, next| {
-                    if outranks(&next.1, &best.1, self.rank) {
-                        next
-                    } else {
-                        best
+                let since = if self.free_space_trim {
+                    self.evidence_since(sensor, reading, evidence)
+                } else {
+                    u64::MAX
+                };
+                // The best point that is not trimmed. Only a point that would beat the
+                // best so far needs the trim's test, so most points never take it.
+                let mut best: Option<(Point2<f64>, Assessment)> = None;
+                for k in 0..n {
+                    let bearing = -self.half_angle + step * f64::from(k);
+                    let next = judge(carried * sensor.point_at(d, bearing));
+                    if best.is_some_and(|b| !outranks(&next.1, &b.1, self.rank)) {
+                        continue;
                     }
-                })
-                .unwrap_or(axis)
+                    if self.free_space_trim
+                        && self.heard_elsewhere(sensor, next.0, bearing, evidence, since)
+                    {
+                        continue;
+                    }
+                    best = Some(next);
+                }
+                best.unwrap_or(axis)
             }
         };
         Some(Obstacle {
@@ -149,31 +165,199 @@ impl BeamModel {
         })
     }
 
-    /// Whether some other sensor would have heard an obstacle at `q` (current frame):
-    /// it lies in that sensor's pattern-A cone as it was when it read, nearer than its
-    /// reading less the quantisation margin.
+    /// The squared cosine of the trim cone for a point `bearing` off its sensor's axis.
+    pub fn trim_cos2(&self, bearing: f64) -> f64 {
+        let b = bearing.abs();
+        let cones = &self.trim_cones;
+        cones
+            .iter()
+            .find(|(up_to, _)| b <= *up_to)
+            .unwrap_or(&cones[cones.len() - 1])
+            .1
+    }
+
+    /// From when earlier readings are evidence against `reading`'s echo (ns).
+    ///
+    /// Free space seen at some time rules out only an obstacle that was already there
+    /// then. Walking back through the sensor's own earlier readings, each must be no
+    /// farther than the current range plus the distance the sensor has moved since (and
+    /// the quantisation margin): a static echo source cannot have been farther. The
+    /// first reading that was farther, or saw nothing, means the echo is new, or moved
+    /// in; evidence from before the oldest consistent reading does not count. Someone
+    /// stepping in front of the platform is therefore judged on current readings only.
+    pub fn evidence_since(&self, sensor: &Sensor, reading: &Reading, evidence: &Evidence) -> u64 {
+        let mount_now = reading.carried * sensor.mount();
+        let mut own = [(0u64, 0.0f64, Point2::origin()); HISTORY];
+        let mut n = 0;
+        for c in evidence.earlier_of(reading.sensor) {
+            if n < own.len() {
+                own[n] = (c.stamp_ns, c.range_m, c.mount);
+                n += 1;
+            }
+        }
+        let own = &mut own[..n];
+        own.sort_unstable_by_key(|o| std::cmp::Reverse(o.0));
+        let mut since = reading.stamp_ns;
+        for &(stamp, range, mount) in own.iter() {
+            let moved = (mount_now - mount).norm();
+            let consistent =
+                range < self.max_range && range <= reading.range_m + moved + TRIM_MARGIN;
+            if !consistent {
+                break;
+            }
+            since = stamp;
+        }
+        since
+    }
+
+    /// Whether some other sensor would have heard an obstacle at `q` (current frame),
+    /// `bearing` off `own`'s axis: it lies in that sensor's trim cone as it was when it
+    /// read, nearer than its reading less the quantisation margin. Earlier readings
+    /// count from `since_ns` on.
     fn heard_elsewhere(
         &self,
-        platform: &Platform,
         own: &Sensor,
         q: Point2<f64>,
-        others: &[Reading],
+        bearing: f64,
+        evidence: &Evidence,
+        since_ns: u64,
     ) -> bool {
         // Squared forms of "nearer than the reading" and "within the cone", no sqrt.
-        let cos2 = self.trim_half_angle.cos().powi(2);
-        others.iter().any(|r| {
-            let reach = r.range_m - TRIM_MARGIN;
-            if r.sensor == own.id || reach.is_nan() || reach <= 0.0 {
+        let cos2 = self.trim_cos2(bearing);
+        evidence.cones().iter().any(|c| {
+            if c.sensor == own.id || !(c.current || c.stamp_ns >= since_ns) {
                 return false;
             }
-            let Some(j) = platform.sensor(r.sensor) else {
-                return false;
-            };
-            let to_q = r.carried.inverse_transform_point(&q) - j.mount();
+            let to_q = q - c.mount;
             let dist2 = to_q.norm_squared();
-            let along = to_q.dot(&j.axis());
-            dist2 < reach * reach && along >= 0.0 && along * along >= dist2 * cos2
+            if dist2 >= c.reach2 {
+                return false;
+            }
+            let along = to_q.dot(&c.axis);
+            along >= 0.0 && along * along >= dist2 * cos2
         })
+    }
+}
+
+/// One reading as evidence of free space, in the current base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cone {
+    /// The sensor that read.
+    pub sensor: u8,
+    /// When it read (CLOCK_MONOTONIC ns).
+    pub stamp_ns: u64,
+    /// What it read (m).
+    pub range_m: f64,
+    /// Where the sensor was (current base frame).
+    pub mount: Point2<f64>,
+    /// Where it looked (unit, current base frame).
+    pub axis: Vector2<f64>,
+    /// The squared range it vouches for: the reading less the quantisation margin.
+    pub reach2: f64,
+    /// One of the current readings, not an earlier one.
+    pub current: bool,
+}
+
+/// Most cones [`Evidence`] holds: every sensor's current reading and its history.
+pub const MAX_EVIDENCE: usize = MAX_SENSORS_IN_RING * (1 + HISTORY);
+
+/// What the free-space trim may take as evidence in one evaluation: every reading's
+/// cone carried into the current base frame once, so each test of a point is a few
+/// multiplications. Fixed capacity, no heap.
+#[derive(Debug, Clone)]
+pub struct Evidence {
+    cones: [Cone; MAX_EVIDENCE],
+    len: usize,
+}
+
+impl Default for Evidence {
+    fn default() -> Self {
+        let none = Cone {
+            sensor: 0,
+            stamp_ns: 0,
+            range_m: 0.0,
+            mount: Point2::origin(),
+            axis: Vector2::x(),
+            reach2: 0.0,
+            current: false,
+        };
+        Self {
+            cones: [none; MAX_EVIDENCE],
+            len: 0,
+        }
+    }
+}
+
+impl Evidence {
+    /// The evidence of the current readings `current` and the earlier ones `earlier`.
+    pub fn of(platform: &Platform, current: &[Reading], earlier: &[Reading]) -> Self {
+        let mut e = Self::default();
+        e.fill(platform, current, earlier);
+        e
+    }
+
+    /// Replaces the evidence with that of `current` and `earlier`; readings of
+    /// sensors the ring does not have, or nearer than the margin, vouch for nothing.
+    pub fn fill(&mut self, platform: &Platform, current: &[Reading], earlier: &[Reading]) {
+        self.len = 0;
+        let tagged = current
+            .iter()
+            .map(|r| (r, true))
+            .chain(earlier.iter().map(|r| (r, false)));
+        for (r, is_current) in tagged {
+            let reach = r.range_m - TRIM_MARGIN;
+            let Some(j) = platform.sensor(r.sensor) else {
+                continue;
+            };
+            if reach.is_nan() || reach <= 0.0 || self.len == MAX_EVIDENCE {
+                continue;
+            }
+            self.cones[self.len] = Cone {
+                sensor: r.sensor,
+                stamp_ns: r.stamp_ns,
+                range_m: r.range_m,
+                mount: r.carried * j.mount(),
+                axis: r.carried * j.axis(),
+                reach2: reach * reach,
+                current: is_current,
+            };
+            self.len += 1;
+        }
+    }
+
+    /// The cones.
+    pub fn cones(&self) -> &[Cone] {
+        &self.cones[..self.len]
+    }
+
+    /// The earlier (not current) cones of one sensor.
+    fn earlier_of(&self, sensor: u8) -> impl Iterator<Item = &Cone> {
+        self.cones()
+            .iter()
+            .filter(move |c| c.sensor == sensor && !c.current)
+    }
+}
+
+/// The trim cones of `collision.trim_cone` under `[sonar]`'s patterns.
+///
+/// `matched`: a sensor hears a target `β` off its axis only if the target is at least
+/// the size of the narrowest pattern whose cone reaches `β`; another sensor hears that
+/// target anywhere in its own cone of the same pattern. A point near the axis may be a
+/// thin dowel (pattern A); a point at the edge of the wide cone must be a big target.
+fn trim_cones(cone: TrimCone, sonar: &SonarConfig) -> [(f64, f64); 3] {
+    let entry = |p: BeamPattern| (sonar.half_angle(p), sonar.half_angle(p).cos().powi(2));
+    let fixed = |p: BeamPattern| [(f64::INFINITY, entry(p).1); 3];
+    match cone {
+        TrimCone::Matched => {
+            let mut cones = [BeamPattern::A, BeamPattern::B, BeamPattern::C].map(entry);
+            cones.sort_by(|a, b| a.0.total_cmp(&b.0));
+            // Past the widest cone (only by rounding) the widest applies.
+            cones[2].0 = f64::INFINITY;
+            cones
+        }
+        TrimCone::A => fixed(BeamPattern::A),
+        TrimCone::B => fixed(BeamPattern::B),
+        TrimCone::C => fixed(BeamPattern::C),
     }
 }
 
@@ -201,16 +385,31 @@ mod tests {
         let (_, platform, model, beam) = setup(|_| {});
         let path = model.path(&Twist::new(0.5, 0.0, 0.0));
         assert!(
-            beam.obstacle(&platform, &path, &reading(8, 6.0), &[])
-                .is_none()
+            beam.obstacle(
+                &platform,
+                &path,
+                &reading(8, 6.0),
+                &Evidence::of(&platform, &[], &[])
+            )
+            .is_none()
         );
         assert!(
-            beam.obstacle(&platform, &path, &reading(8, f64::NAN), &[])
-                .is_none()
+            beam.obstacle(
+                &platform,
+                &path,
+                &reading(8, f64::NAN),
+                &Evidence::of(&platform, &[], &[])
+            )
+            .is_none()
         );
         assert!(
-            beam.obstacle(&platform, &path, &reading(13, 1.0), &[])
-                .is_none()
+            beam.obstacle(
+                &platform,
+                &path,
+                &reading(13, 1.0),
+                &Evidence::of(&platform, &[], &[])
+            )
+            .is_none()
         );
     }
 
@@ -220,10 +419,14 @@ mod tests {
         let toward = model.path(&Twist::new(0.3, 0.0, 0.0));
         let away = model.path(&Twist::new(-0.3, 0.0, 0.0));
         let r = reading(8, beam.min_range);
-        let hit = beam.obstacle(&platform, &toward, &r, &[]).unwrap();
+        let hit = beam
+            .obstacle(&platform, &toward, &r, &Evidence::of(&platform, &[], &[]))
+            .unwrap();
         assert!(hit.touching && hit.assessment.in_path);
         assert!(hit.assessment.path_length_m.unwrap() < 2e-3);
-        let gone = beam.obstacle(&platform, &away, &r, &[]).unwrap();
+        let gone = beam
+            .obstacle(&platform, &away, &r, &Evidence::of(&platform, &[], &[]))
+            .unwrap();
         assert!(!gone.assessment.in_path);
     }
 
@@ -234,7 +437,12 @@ mod tests {
         // arc's edge at 0° lies in the path.
         let path = model.path(&Twist::new(0.5, 0.0, 0.0));
         let o = beam
-            .obstacle(&platform, &path, &reading(7, 1.0), &[])
+            .obstacle(
+                &platform,
+                &path,
+                &reading(7, 1.0),
+                &Evidence::of(&platform, &[], &[]),
+            )
             .unwrap();
         assert!(o.assessment.in_path);
         let sensor = platform.sensor(7).unwrap();
@@ -245,7 +453,12 @@ mod tests {
         };
         assert!(
             !axis
-                .obstacle(&platform, &path, &reading(7, 1.0), &[])
+                .obstacle(
+                    &platform,
+                    &path,
+                    &reading(7, 1.0),
+                    &Evidence::of(&platform, &[], &[])
+                )
                 .unwrap()
                 .assessment
                 .in_path
@@ -264,23 +477,201 @@ mod tests {
             free_space_trim: false,
             ..beam.clone()
         }
-        .obstacle(&platform, &path, &readings[0], &readings)
+        .obstacle(
+            &platform,
+            &path,
+            &readings[0],
+            &Evidence::of(&platform, &readings, &[]),
+        )
         .unwrap();
         let trimmed = beam
-            .obstacle(&platform, &path, &readings[0], &readings)
+            .obstacle(
+                &platform,
+                &path,
+                &readings[0],
+                &Evidence::of(&platform, &readings, &[]),
+            )
             .unwrap();
         assert!(untrimmed.assessment.in_path, "{untrimmed:?}");
         assert!(!trimmed.assessment.in_path, "{trimmed:?}");
         let eight = platform.sensor(8).unwrap();
         let v = untrimmed.point - eight.mount();
         assert!(v.norm() < 3.0 - TRIM_MARGIN);
-        assert!(v.dot(&eight.axis()) >= v.norm() * beam.trim_half_angle.cos());
+        // The spot is at the edge of sensor 7's pattern-C cone, so sensor 8's C cone
+        // applies (matched); it is even inside sensor 8's pattern-A cone.
+        assert!(v.dot(&eight.axis()) >= v.norm() * beam.trim_cos2(0.0).sqrt());
         // Had sensor 8 seen something nearer than that spot, nothing is ruled out.
         let blocked = [reading(7, 1.0), reading(8, 1.05)];
         let kept = beam
-            .obstacle(&platform, &path, &blocked[0], &blocked)
+            .obstacle(
+                &platform,
+                &path,
+                &blocked[0],
+                &Evidence::of(&platform, &blocked, &[]),
+            )
             .unwrap();
         assert!(kept.assessment.in_path);
+    }
+
+    /// The readings of the 1.4 m corridor scenario, 0.42 m each side: sensor 7 hears
+    /// the left wall at the edge of its cone (0.42 m / sin 60°), sensor 8 the left wall
+    /// at 45° (0.83 m / sin 45°), rounded down to whole inches as the MB1000 does.
+    fn corridor_readings() -> [Reading; 2] {
+        let inches = |m: f64| (m / 0.0254).floor() * 0.0254;
+        [
+            reading(7, inches(0.42 / 60f64.to_radians().sin())),
+            reading(8, inches(0.83 / 45f64.to_radians().sin())),
+        ]
+    }
+
+    #[test]
+    fn the_matched_trim_clears_the_corridors_phantom_and_pattern_a_does_not() {
+        let (_, platform, model, beam) = setup(|_| {});
+        assert_eq!(
+            beam.trim_cones,
+            trim_cones(TrimCone::Matched, &Config::default().sonar)
+        );
+        let path = model.path(&Twist::new(0.5, 0.0, 0.0));
+        let readings = corridor_readings();
+        // Sensor 7's arc at 0.48 m reaches 3 mm into the path, 0.48 m ahead of the front
+        // edge. Sensor 8 looks through that spot with its pattern-C cone (the spot is
+        // 25.5° off its axis) and heard nothing nearer than 1.17 m; a target big enough
+        // for sensor 7 to hear at its cone's edge would have been heard by 8.
+        let matched = beam
+            .obstacle(
+                &platform,
+                &path,
+                &readings[0],
+                &Evidence::of(&platform, &readings, &[]),
+            )
+            .unwrap();
+        assert!(!matched.assessment.in_path, "{matched:?}");
+        // Pattern A alone (the spec's literal rule) leaves the phantom straight ahead.
+        let pattern_a = BeamModel {
+            trim_cones: trim_cones(TrimCone::A, &Config::default().sonar),
+            ..beam.clone()
+        };
+        let phantom = pattern_a
+            .obstacle(
+                &platform,
+                &path,
+                &readings[0],
+                &Evidence::of(&platform, &readings, &[]),
+            )
+            .unwrap();
+        assert!(phantom.assessment.in_path, "{phantom:?}");
+        assert!((phantom.assessment.path_length_m.unwrap() - 0.48).abs() < 0.01);
+    }
+
+    #[test]
+    fn the_matched_trim_keeps_a_thin_target_near_the_axis() {
+        let (_, platform, _, beam) = setup(|_| {});
+        // Sensor 9 (−15°) reads 2.0 m. Its axis point may be a thin dowel, which sensor
+        // 8 (15°) hears only within its pattern-A cone; the point is 22.6° off 8's axis,
+        // inside its C cone but outside its A and B cones, so sensor 8 reading 3 m rules
+        // nothing there out.
+        let nine = platform.sensor(9).unwrap();
+        let eight = platform.sensor(8).unwrap();
+        let q = nine.point_at(2.0, 0.0);
+        let off = (q - eight.mount())
+            .normalize()
+            .dot(&eight.axis())
+            .acos()
+            .to_degrees();
+        assert!((15.0..30.0).contains(&off), "{off}");
+        let readings = [reading(9, 2.0), reading(8, 3.0)];
+        let now = Evidence::of(&platform, &readings, &[]);
+        assert!(!beam.heard_elsewhere(nine, q, 0.0, &now, u64::MAX));
+        // The same spot at the edge of a cone, where only big targets are heard, is
+        // ruled out by the C cone.
+        assert!(beam.heard_elsewhere(nine, q, beam.half_angle, &now, u64::MAX));
+    }
+
+    /// A reading taken `back` metres behind the current pose, `age_ns` ago (now = 1 s).
+    fn earlier(sensor: u8, range_m: f64, back: f64, age_ns: u64) -> Reading {
+        Reading {
+            carried: Isometry2::translation(-back, 0.0),
+            ..Reading::new(sensor, range_m, 1_000_000_000 - age_ns)
+        }
+    }
+
+    #[test]
+    fn earlier_free_space_clears_a_phantom_only_for_an_echo_that_was_already_there() {
+        let (_, platform, model, beam) = setup(|_| {});
+        let path = model.path(&Twist::new(0.3, 0.0, 0.0));
+        // In a doorway: sensor 7 hears the jamb beside the front-left corner at 0.226 m,
+        // so its worst case puts a point 3 mm inside the path straight ahead. No sensor
+        // looks there now; sensor 8 looked through that spot 0.5 s ago, 0.25 m back, and
+        // heard 4.4 m of free space.
+        let now = 1_000_000_000;
+        let current = [Reading::new(7, 0.226, now), Reading::new(8, 4.4, now)];
+        let alone = beam
+            .obstacle(
+                &platform,
+                &path,
+                &current[0],
+                &Evidence::of(&platform, &current, &[]),
+            )
+            .unwrap();
+        assert!(alone.assessment.in_path, "{alone:?}");
+        // Sensor 7 heard the jamb then too (0.35 m from 0.25 m back): the echo was there,
+        // so the free space seen then rules the phantom out.
+        let history = [
+            earlier(8, 4.4, 0.25, 500_000_000),
+            earlier(7, 0.35, 0.25, 500_000_000),
+        ];
+        let sensor = platform.sensor(7).unwrap();
+        assert_eq!(
+            beam.evidence_since(
+                sensor,
+                &current[0],
+                &Evidence::of(&platform, &current, &history)
+            ),
+            now - 500_000_000
+        );
+        let cleared = beam
+            .obstacle(
+                &platform,
+                &path,
+                &current[0],
+                &Evidence::of(&platform, &current, &history),
+            )
+            .unwrap();
+        assert!(!cleared.assessment.in_path, "{cleared:?}");
+        // Had sensor 7 heard nothing then, its echo is new (someone stepped in): only the
+        // current readings count and the point stays in the path.
+        let moved_in = [
+            earlier(8, 4.4, 0.25, 500_000_000),
+            earlier(7, 4.0, 0.25, 500_000_000),
+        ];
+        assert_eq!(
+            beam.evidence_since(
+                sensor,
+                &current[0],
+                &Evidence::of(&platform, &current, &moved_in)
+            ),
+            now
+        );
+        let kept = beam
+            .obstacle(
+                &platform,
+                &path,
+                &current[0],
+                &Evidence::of(&platform, &current, &moved_in),
+            )
+            .unwrap();
+        assert!(kept.assessment.in_path, "{kept:?}");
+        // A far reading is consistent only up to the distance moved: 0.9 m then from
+        // 0.25 m back cannot be the same echo as 0.226 m now.
+        let farther = [earlier(7, 0.9, 0.25, 500_000_000)];
+        assert_eq!(
+            beam.evidence_since(
+                sensor,
+                &current[0],
+                &Evidence::of(&platform, &current, &farther)
+            ),
+            now
+        );
     }
 
     #[test]
@@ -299,7 +690,12 @@ mod tests {
         let path = model.path(&Twist::new(0.5, 0.0, 0.0));
         let readings = [reading(1, 1.0), reading(2, 3.0)];
         let o = beam
-            .obstacle(&platform, &path, &readings[0], &readings)
+            .obstacle(
+                &platform,
+                &path,
+                &readings[0],
+                &Evidence::of(&platform, &readings, &[]),
+            )
             .unwrap();
         assert!((o.point - Point2::new(1.29, 0.0)).norm() < 1e-12, "{o:?}");
     }

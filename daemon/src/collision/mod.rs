@@ -9,7 +9,8 @@
 //!
 //! [`sweep`] is the brute-force ground truth the exact model is tested against;
 //! [`bearing`] places a reading in its beam; [`threat`] picks the obstacle the haptics
-//! push back on.
+//! push back on; [`hold`] keeps what the platform was pushing towards in the path
+//! while it stands still.
 //!
 //! ```
 //! use hapticd::collision::{exact::ExactModel, CollisionModel, SweptPath, Twist};
@@ -24,6 +25,7 @@
 
 pub mod bearing;
 pub mod exact;
+pub mod hold;
 pub mod sweep;
 pub mod thesis;
 pub mod threat;

@@ -1,7 +1,7 @@
 //! The threat: of all obstacles in the path, the one the haptics push back on
 //! (SPEC §7.4), and the fixed-capacity set of every obstacle of a frame.
 
-use super::bearing::{BeamModel, Obstacle, Reading};
+use super::bearing::{BeamModel, Evidence, Obstacle, Reading};
 use super::{Assessment, SweptPath};
 use crate::config::{MAX_SENSORS_IN_RING, RankBy};
 use crate::platform::Platform;
@@ -28,6 +28,10 @@ pub struct Threat {
     pub stamp_ns: u64,
     /// The obstacle touches or is inside the footprint.
     pub in_contact: bool,
+    /// Judged along the direction the platform moves or last moved, at the hold speed,
+    /// because it is (nearly) at rest (`collision.hold_speed`); the time to collision
+    /// and approach speed are still those of the real twist.
+    pub held: bool,
 }
 
 impl Threat {
@@ -48,6 +52,7 @@ impl Threat {
             sensor: obstacle.reading.sensor,
             stamp_ns: obstacle.reading.stamp_ns,
             in_contact: a.inside || (obstacle.touching && a.path_length_m? <= 0.01),
+            held: false,
         })
     }
 }
@@ -108,6 +113,11 @@ impl ObstacleSet {
         self.items[..self.len].iter().flatten()
     }
 
+    /// The obstacles, mutably.
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut Obstacle> {
+        self.items[..self.len].iter_mut().flatten()
+    }
+
     /// How many obstacles the set holds.
     pub fn len(&self) -> usize {
         self.len
@@ -134,17 +144,19 @@ impl ObstacleSet {
 }
 
 /// Judges every reading of a frame against a path and returns the threat; `out` holds
-/// every obstacle afterwards. `readings` are the sensors' current valid readings.
+/// every obstacle afterwards. `readings` are the sensors' current valid readings,
+/// `evidence` what the free-space trim takes as free space (see [`Evidence`]).
 pub fn evaluate<P: SweptPath>(
     beam: &BeamModel,
     platform: &Platform,
     path: &P,
     readings: &[Reading],
+    evidence: &Evidence,
     out: &mut ObstacleSet,
 ) -> Option<Threat> {
     out.clear();
     for reading in readings {
-        if let Some(obstacle) = beam.obstacle(platform, path, reading, readings) {
+        if let Some(obstacle) = beam.obstacle(platform, path, reading, evidence) {
             out.push(obstacle);
         }
     }

@@ -34,6 +34,23 @@ pub enum RankBy {
     Path,
 }
 
+/// `collision.trim_cone`: which cone of sensor j rules out a point of sensor i's arc.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TrimCone {
+    /// The cone of the narrowest pattern that reaches the point's bearing in i's beam.
+    /// i hears a target that far off its axis only if the target is at least that
+    /// pattern's size, and j hears such a target within the same pattern's cone.
+    #[serde(rename = "matched")]
+    Matched,
+    /// Always pattern A, the narrow cone in which j reliably hears any target (the
+    /// spec's literal rule; it leaves the phantom ahead of a 1.4 m corridor).
+    A,
+    /// Always pattern B.
+    B,
+    /// Always pattern C.
+    C,
+}
+
 /// `[collision]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -48,6 +65,17 @@ pub struct CollisionConfig {
     pub arc_points: u32,
     /// Drop worst-case arc points that another sensor would have heard.
     pub free_space_trim: bool,
+    /// The other sensor's cone the trim tests a point against.
+    pub trim_cone: TrimCone,
+    /// How long earlier readings still count as free space for the trim (s; 0: only
+    /// the current ones), against echoes that were already there when they were taken.
+    pub trim_memory: f64,
+    /// How near along the path an obstacle stays in it when the platform slows down
+    /// or stops (m; 0 turns the hold off). Below `hold_distance / horizon` (m/s of the
+    /// fastest wheel) the exact model judges the path as if the platform moved at that
+    /// speed, in the direction it moves or last moved, so an obstacle it was pushing
+    /// towards keeps pushing back while it stands in front of it.
+    pub hold_distance: f64,
 }
 
 /// Most points on a worst-case arc, so the per-frame work stays bounded.
@@ -61,6 +89,9 @@ impl Default for CollisionConfig {
             rank: RankBy::Ttc,
             arc_points: 15,
             free_space_trim: true,
+            trim_cone: TrimCone::Matched,
+            trim_memory: 1.0,
+            hold_distance: 0.5,
         }
     }
 }
@@ -73,5 +104,7 @@ impl CollisionConfig {
                 format!("must be at most {MAX_ARC_POINTS} (got {})", self.arc_points),
             );
         }
+        v.non_negative(format!("{key}.hold_distance"), self.hold_distance);
+        v.within(format!("{key}.trim_memory"), self.trim_memory, 0.0..=10.0);
     }
 }

@@ -17,7 +17,7 @@ mod runtime;
 mod sim;
 mod validate;
 
-pub use collision::{BearingMode, CollisionConfig, ModelKind, RankBy};
+pub use collision::{BearingMode, CollisionConfig, ModelKind, RankBy, TrimCone};
 pub use haptics::{
     ExponentialParams, HapticsConfig, IncreasingLinearParams, IncreasingLinearZone, LawKind,
     LinearParams, MAX_ZONES, StaircaseParams, StaircaseZone,

@@ -209,5 +209,28 @@ impl SonarConfig {
                 );
             }
         }
+        // The patterns are nested by target size: a target that is heard at some angle
+        // is heard at any smaller one.
+        for (name, wider, narrower, than) in [
+            (
+                "half_angle_b_deg",
+                self.half_angle_b_deg,
+                self.half_angle_a_deg,
+                "a",
+            ),
+            (
+                "half_angle_c_deg",
+                self.half_angle_c_deg,
+                self.half_angle_b_deg,
+                "b",
+            ),
+        ] {
+            if wider < narrower {
+                v.error(
+                    format!("{key}.{name}"),
+                    format!("must be at least half_angle_{than}_deg ({narrower}): the patterns are nested"),
+                );
+            }
+        }
     }
 }

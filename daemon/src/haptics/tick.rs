@@ -184,8 +184,14 @@ impl HapticTick {
         let mut f = shaped.flags;
         match &snap.threat {
             None => f |= flags::NO_THREAT,
-            Some(t) if t.in_contact => f |= flags::IN_CONTACT,
-            Some(_) => {}
+            Some(t) => {
+                if t.in_contact {
+                    f |= flags::IN_CONTACT;
+                }
+                if t.held {
+                    f |= flags::HELD;
+                }
+            }
         }
         if stale_ranges {
             f |= flags::STALE_RANGES;
@@ -236,6 +242,7 @@ mod tests {
             sensor: 8,
             stamp_ns,
             in_contact: false,
+            held: false,
         }
     }
 

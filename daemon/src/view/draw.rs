@@ -349,23 +349,22 @@ fn draw_threat(frame: &mut Frame, area: Rect, state: &ViewState) {
 
 /// The names and colours of the set flags of a force sample.
 fn flag_spans(bits: u16) -> Vec<Span<'static>> {
-    const NAMES: [(u16, &str, Color); 6] = [
-        (flags::NO_THREAT, "NO_THREAT", Color::DarkGray),
-        (flags::STALE_RANGES, "STALE_RANGES", Color::Yellow),
-        (flags::STALE_TWIST, "STALE_TWIST", Color::Yellow),
-        (flags::SATURATED, "SATURATED", Color::Red),
-        (flags::FAULT, "FAULT", Color::LightRed),
-        (flags::IN_CONTACT, "IN_CONTACT", Color::LightRed),
-    ];
+    let color = |bit: u16| match bit {
+        flags::NO_THREAT => Color::DarkGray,
+        flags::STALE_RANGES | flags::STALE_TWIST => Color::Yellow,
+        flags::SATURATED => Color::Red,
+        flags::HELD => Color::Cyan,
+        _ => Color::LightRed,
+    };
     let mut spans = vec![Span::raw("flags ")];
-    let set: Vec<_> = NAMES.iter().filter(|(b, ..)| bits & b != 0).collect();
+    let set: Vec<_> = flags::NAMES.iter().filter(|(b, _)| bits & b != 0).collect();
     if set.is_empty() {
         spans.push(Span::styled("none", Style::new().fg(Color::DarkGray)));
     }
-    for (_, name, color) in set {
+    for &&(bit, name) in &set {
         spans.push(Span::styled(
-            *name,
-            Style::new().fg(*color).add_modifier(Modifier::BOLD),
+            name,
+            Style::new().fg(color(bit)).add_modifier(Modifier::BOLD),
         ));
         spans.push(Span::raw(" "));
     }
