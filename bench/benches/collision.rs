@@ -1,6 +1,6 @@
 //! One 12-reading frame through each collision model and bearing: prepare the path of
 //! the twist, place every reading in its beam, judge it, pick the threat. With the
-//! free-space trim, its memory is full (eight earlier readings per sensor).
+//! free-space trim, its memory is full (every earlier reading the store keeps).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use hapticd::collision::bearing::{BeamModel, Evidence};

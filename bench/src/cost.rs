@@ -7,7 +7,8 @@ use crate::Ctx;
 use crate::procfs::{self, ProcSample};
 use crate::report::{Row, Section, times};
 use crate::scene::{DaemonSettings, Scene};
-use crate::source::{Source, SourceKind};
+/// The scenario the daemon's simulator drives during the cost run.
+const SCENARIO: &str = "corridor";
 use crate::stats::ratio;
 use anyhow::{Context, Result, bail};
 use hapticd::time::monotonic_ns;
@@ -84,17 +85,14 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         o.warmup_secs + o.secs
     ));
     let scene = Scene::new("cost", &ctx.hapticd)?;
-    let mut source = Source::open(SourceKind::PtyFeed { rate_hz: 20.0 }, &scene)?;
-    let described = source.describe();
+    let described = format!("the simulator, {SCENARIO} scenario, virtual operator");
     let config =
-        scene.write_config(&scene.config_text(source.port(), &DaemonSettings::default()))?;
+        scene.write_config(&scene.sim_config_text(SCENARIO, &DaemonSettings::default()))?;
     let mut daemon = scene.daemon(&config, &[])?;
     ctx.facts.take_loop_line(&daemon.wait_running()?);
-    source.start()?;
     let pid = daemon.pid().context("no pid")?;
     let ours = window(pid, &o)?;
     let (status, _) = daemon.stop()?;
-    drop(source);
     if !status.success() {
         bail!("hapticd exited with {status}");
     }
@@ -147,17 +145,20 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                     .map(|(_, c)| c)
                     .sum::<f64>()
             };
+            let loop_share = share("hapticd-loop");
             format!(
-                "the loop thread alone takes {:.2} % (cyclictest, a bare 1 kHz SCHED_FIFO timer loop, \
-                 {:.2} %: a 1 kHz wake-up costs about that on this machine); hapticd-perception adds \
-                 {:.2} % because it waits for frames with a 1 ms timeout (`POLL` in \
-                 daemon/src/run/perception_thread.rs) to poll the twist subscriber, so it wakes \
-                 1000 times a second as well; ingest {:.2} %, report {:.2} %",
-                share("hapticd-loop"),
+                "a 1 kHz wake-up alone costs {:.2} % of a core on this machine (cyclictest, a bare \
+                 SCHED_FIFO timer loop), and the loop thread takes {loop_share:.2} %; everything \
+                 else together {:.2} % (simulator {:.2} %, perception {:.2} %, twist {:.2} %, \
+                 report {:.2} %), each woken only when it has work. Above the bare loop the \
+                 daemon costs {:.2} % of a core",
                 reference.cpu_percent,
+                ours.cpu_percent - loop_share,
+                share("hapticd-sim"),
                 share("hapticd-percept"),
-                share("hapticd-ingest"),
-                share("hapticd-report")
+                share("hapticd-twist"),
+                share("hapticd-report"),
+                ours.cpu_percent - reference.cpu_percent,
             )
         },
     ));
@@ -175,10 +176,8 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         "",
     ));
     section.notes.push(format!(
-        "The daemon with the shipped defaults but for the serial port and the services \
-         (`rt.priority = 80`, 1 kHz, `lock_memory = true`), fed by the runner ({described} of a \
-         wall 1.2 m ahead and a 50 Hz twist; the feeder's own cost is in the runner, not counted). \
-         CPU: the run time of all its threads from /proc/<pid>/task/*/schedstat (ns; `stat`'s utime + stime count 10 ms ticks) over {} s after {} s of \
+        "The daemon with the shipped defaults but for the services (`rt.priority = 80`, \
+         `rt.input_priority = 70`, 1 kHz, `lock_memory = true`), on {described}. CPU: the run time of all its threads from /proc/<pid>/task/*/schedstat (ns; `stat`'s utime + stime count 10 ms ticks) over {} s after {} s of \
          warm-up. Memory: VmRSS and VmHWM from /proc/<pid>/status at the end of the window; with \
          mlockall every mapped page is resident, the iceoryx2 shared-memory segments included.",
         o.secs, o.warmup_secs
@@ -192,12 +191,12 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             .join(", "),
         crate::machine::loadavg()
     ));
-    section.notes.push(
-        "With the simulator source (`source.ranges = \"sim\"`, not built yet) the simulator's \
-         ray casting runs inside the daemon and adds to its CPU share; switch `source::Source::open` \
-         when it lands."
-            .into(),
-    );
+    section.notes.push(format!(
+        "The daemon runs on its own simulator (`source.ranges = \"sim\"`, `source.twist = \"sim\"`, \
+         scenario `{SCENARIO}`), as the shipped `config.toml` does: the simulator's ray casting, its \
+         firmware timing and the virtual operator run inside the daemon and count in its share \
+         (thread hapticd-sim)."
+    ));
     section.commands.push(format!(
         "{} run --config CONFIG   # rt.priority = 80, rt.rate_hz = 1000; CPU and memory from /proc",
         ctx.hapticd.display()

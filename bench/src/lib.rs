@@ -54,18 +54,28 @@ pub struct Ctx {
 /// and to the left, a post to the front right, open space behind, one sensor seeing
 /// nothing (beyond max range).
 pub fn cluttered_frame() -> [Reading; 12] {
-    std::array::from_fn(|i| Reading::new(i as u8 + 1, CLUTTERED_RANGES_M[i], 1_000_000 * i as u64))
+    std::array::from_fn(|i| {
+        Reading::new(
+            i as u8 + 1,
+            CLUTTERED_RANGES_M[i],
+            2_000_000_000 + 1_000_000 * i as u64,
+        )
+    })
 }
 
 /// What the trim's memory holds behind [`cluttered_frame`] when the platform has driven
-/// straight at 0.5 m/s: each sensor's eight earlier readings, 125 ms apart, of the same
-/// static scene (ranges as now, the sensor further back), the most the store keeps.
+/// straight at 0.5 m/s: each sensor's earlier readings (as many as the store keeps,
+/// spread over the default 1 s memory) of the same static scene, ranges as now, the
+/// sensor further back.
 pub fn cluttered_history() -> Vec<Reading> {
-    (1..=8u32)
+    use hapticd::perception::store::HISTORY;
+    let spacing_s = 1.0 / HISTORY as f64;
+    (1..=HISTORY)
         .flat_map(|k| {
+            let back_s = spacing_s * k as f64;
             cluttered_frame().map(|r| Reading {
-                carried: nalgebra::Isometry2::translation(-0.0625 * f64::from(k), 0.0),
-                stamp_ns: r.stamp_ns.saturating_sub(125_000_000 * u64::from(k)),
+                carried: nalgebra::Isometry2::translation(-0.5 * back_s, 0.0),
+                stamp_ns: (r.stamp_ns + 2_000_000_000).saturating_sub((back_s * 1e9) as u64),
                 ..r
             })
         })

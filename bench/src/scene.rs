@@ -238,6 +238,21 @@ impl Scene {
         )
     }
 
+    /// The configuration of a daemon on its own simulator (ranges and twist, the
+    /// virtual operator driving `scenario`), with the settings `s`.
+    pub fn sim_config_text(&self, scenario: &str, s: &DaemonSettings) -> String {
+        let cpu = s.cpu.map(|c| format!("cpu = {c}\n")).unwrap_or_default();
+        format!(
+            "[source]\nranges = \"sim\"\ntwist = \"sim\"\n\n\
+             [sim]\nscenario = \"{scenario}\"\n\n\
+             [rt]\npriority = {}\nrate_hz = {:.1}\nlock_memory = true\n{cpu}\n\
+             [ipc]\nprefix = \"{}\"\ndomain = \"{}\"\n\n\
+             [telemetry]\nreport_every = {}\n\n\
+             [haptics]\nlaw = \"{}\"\n\n{}\n",
+            s.priority, s.rate_hz, self.prefix, self.domain, s.report_every, s.law, s.extra
+        )
+    }
+
     /// Writes `text` as this scene's `config.toml` and returns its path.
     pub fn write_config(&self, text: &str) -> Result<PathBuf> {
         let path = self.dir.join("config.toml");

@@ -10,7 +10,7 @@
 use crate::scene::{Pty, Scene, point};
 use anyhow::{Context, Result};
 use hapticd::cli::feed::wall_frame;
-use hapticd::ipc::{Ipc, publish};
+use hapticd::ipc::Ipc;
 use hapticd::time::monotonic_ns;
 use ipc_types::twist::TwistSample;
 use std::io::Write;
@@ -168,7 +168,7 @@ impl Source {
                 .spawn(move || {
                     // iceoryx2 ports stay on the thread that made them.
                     let publisher = Ipc::open(&prefix, &domain, "bench-base-controller")
-                        .and_then(|ipc| ipc.twist_publisher().map(|p| (ipc, p)));
+                        .and_then(|ipc| ipc.twist_out().map(|p| (ipc, p)));
                     let _ = ready_tx.send(publisher.as_ref().err().map(|e| e.to_string()));
                     let Ok((_ipc, publisher)) = publisher else {
                         return;
@@ -180,15 +180,12 @@ impl Source {
                             } else {
                                 SPEED_MPS
                             };
-                            let _ = publish(
-                                &publisher,
-                                TwistSample {
-                                    stamp_ns: monotonic_ns(),
-                                    vx_mps: vx,
-                                    vy_mps: 0.0,
-                                    wz_radps: 0.0,
-                                },
-                            );
+                            let _ = publisher.send(TwistSample {
+                                stamp_ns: monotonic_ns(),
+                                vx_mps: vx,
+                                vy_mps: 0.0,
+                                wz_radps: 0.0,
+                            });
                         }
                         std::thread::sleep(Duration::from_millis(20));
                     }

@@ -32,6 +32,30 @@ pub fn set_fifo(priority: u8) -> io::Result<()> {
     }
 }
 
+/// Puts the calling input thread (ingest, simulator, twist, perception) under
+/// SCHED_FIFO at `priority` with minimal timer slack, so a frame does not wait behind
+/// the machine's other processes; 0 leaves it under the normal scheduler. A refusal is
+/// logged once per process, and the thread runs on.
+pub fn input_thread(priority: u8) {
+    static WARNED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if priority == 0 {
+        return;
+    }
+    match set_fifo(priority) {
+        Ok(()) => {
+            let _ = minimal_timer_slack();
+        }
+        Err(e) => {
+            if !WARNED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                tracing::warn!(
+                    "SCHED_FIFO priority {priority} for the input threads refused ({e}); \
+                     they run under the normal scheduler (rt.input_priority)"
+                );
+            }
+        }
+    }
+}
+
 /// Locks every present and future page of the process in memory.
 pub fn lock_memory() -> io::Result<()> {
     // SAFETY: plain FFI, no pointers.

@@ -101,8 +101,8 @@ impl Running {
         let (tx, rx) = bounded(capacity);
         let counters = Arc::new(Counters::default());
         let shutdown = Arc::new(AtomicBool::new(false));
-        let handle =
-            spawn_ingest(config, tx, counters.clone(), shutdown.clone()).expect("spawn the ingest");
+        let handle = spawn_ingest(config, tx, counters.clone(), shutdown.clone(), 0)
+            .expect("spawn the ingest");
         Self {
             rx,
             counters,

@@ -175,7 +175,7 @@ impl TwistSource {
         let (ready_tx, ready_rx) = mpsc::channel();
         let handle = std::thread::spawn(move || {
             let ipc = Ipc::open(&prefix, &domain, "test-base-controller").expect("node");
-            let publisher = ipc.twist_publisher().expect("twist publisher");
+            let publisher = ipc.twist_out().expect("twist publisher");
             let _ = ready_tx.send(());
             while !s.load(Ordering::Relaxed) {
                 let (vx, vy, wz) = *t.lock().unwrap();
@@ -185,7 +185,7 @@ impl TwistSource {
                     vy_mps: vy,
                     wz_radps: wz,
                 };
-                hapticd::ipc::publish(&publisher, sample).expect("publish twist");
+                publisher.send(sample).expect("publish twist");
                 std::thread::sleep(Duration::from_millis(20));
             }
         });

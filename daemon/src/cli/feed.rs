@@ -3,7 +3,7 @@
 //! wall at a fixed distance ahead to a serial device (one end of a pseudo-terminal
 //! pair) and publishes a constant twist on `<prefix>/twist`.
 
-use crate::ipc::{Ipc, IpcError, publish};
+use crate::ipc::{Ipc, IpcError};
 use crate::time::monotonic_ns;
 use ipc_types::twist::TwistSample;
 use ipc_types::wire::{
@@ -72,21 +72,18 @@ pub fn feed(options: &FeedOptions, stop: &AtomicBool) -> Result<u64, FeedError> 
         .open(&options.port)
         .map_err(|e| FeedError::Port(options.port.clone(), e))?;
     let ipc = Ipc::open(&options.prefix, &options.domain, "hapticd-feed")?;
-    let twist = ipc.twist_publisher()?;
+    let twist = ipc.twist_out()?;
     let period = Duration::from_secs_f64(1.0 / options.rate_hz.clamp(0.1, 1000.0));
     let mut seq = 0u16;
     let mut frames = 0;
     while !stop.load(Ordering::Relaxed) {
         let (vx, vy, wz) = options.twist;
-        publish(
-            &twist,
-            TwistSample {
-                stamp_ns: monotonic_ns(),
-                vx_mps: vx,
-                vy_mps: vy,
-                wz_radps: wz,
-            },
-        )?;
+        twist.send(TwistSample {
+            stamp_ns: monotonic_ns(),
+            vx_mps: vx,
+            vy_mps: vy,
+            wz_radps: wz,
+        })?;
         port.write_all(&wall_frame(seq, options.wall_m))
             .map_err(|e| FeedError::Port(options.port.clone(), e))?;
         seq = seq.wrapping_add(1);

@@ -133,22 +133,30 @@ impl BeamModel {
             BearingMode::WorstCase => {
                 let n = self.arc_points + 2;
                 let step = 2.0 * self.half_angle / f64::from(n - 1);
-                let since = if self.free_space_trim {
-                    self.evidence_since(sensor, reading, evidence)
-                } else {
-                    u64::MAX
-                };
+                // Only the cones that can reach the arc at all, and whose time counts.
+                let mut near = Candidates::default();
+                if self.free_space_trim {
+                    let since = self.evidence_since(sensor, reading, evidence);
+                    near.fill(evidence, sensor.id, carried * sensor.mount(), d, since);
+                }
+                // The arc's directions by rotating one step at a time: two sin_cos per
+                // reading instead of one per point.
+                let frame = carried * sensor.pose;
+                let (s0, c0) = (-self.half_angle).sin_cos();
+                let (ss, cs) = step.sin_cos();
+                let mut dir = (c0, s0);
                 // The best point that is not trimmed. Only a point that would beat the
                 // best so far needs the trim's test, so most points never take it.
                 let mut best: Option<(Point2<f64>, Assessment)> = None;
                 for k in 0..n {
                     let bearing = -self.half_angle + step * f64::from(k);
-                    let next = judge(carried * sensor.point_at(d, bearing));
+                    let next = judge(frame * Point2::new(d * dir.0, d * dir.1));
+                    dir = (dir.0 * cs - dir.1 * ss, dir.0 * ss + dir.1 * cs);
                     if best.is_some_and(|b| !outranks(&next.1, &b.1, self.rank)) {
                         continue;
                     }
                     if self.free_space_trim
-                        && self.heard_elsewhere(sensor, next.0, bearing, evidence, since)
+                        && self.heard_elsewhere(next.0, bearing, evidence, &near)
                     {
                         continue;
                     }
@@ -196,7 +204,9 @@ impl BeamModel {
             }
         }
         let own = &mut own[..n];
-        own.sort_unstable_by_key(|o| std::cmp::Reverse(o.0));
+        if !own.is_sorted_by(|a, b| a.0 >= b.0) {
+            own.sort_unstable_by_key(|o| std::cmp::Reverse(o.0));
+        }
         let mut since = reading.stamp_ns;
         for &(stamp, range, mount) in own.iter() {
             let moved = (mount_now - mount).norm();
@@ -211,23 +221,20 @@ impl BeamModel {
     }
 
     /// Whether some other sensor would have heard an obstacle at `q` (current frame),
-    /// `bearing` off `own`'s axis: it lies in that sensor's trim cone as it was when it
-    /// read, nearer than its reading less the quantisation margin. Earlier readings
-    /// count from `since_ns` on.
+    /// `bearing` off its own sensor's axis: it lies in one of the `near` cones as that
+    /// sensor was when it read, nearer than its reading less the quantisation margin.
     fn heard_elsewhere(
         &self,
-        own: &Sensor,
         q: Point2<f64>,
         bearing: f64,
         evidence: &Evidence,
-        since_ns: u64,
+        near: &Candidates,
     ) -> bool {
         // Squared forms of "nearer than the reading" and "within the cone", no sqrt.
         let cos2 = self.trim_cos2(bearing);
-        evidence.cones().iter().any(|c| {
-            if c.sensor == own.id || !(c.current || c.stamp_ns >= since_ns) {
-                return false;
-            }
+        let cones = evidence.cones();
+        near.indices().iter().any(|&i| {
+            let c = &cones[usize::from(i)];
             let to_q = q - c.mount;
             let dist2 = to_q.norm_squared();
             if dist2 >= c.reach2 {
@@ -236,6 +243,44 @@ impl BeamModel {
             let along = to_q.dot(&c.axis);
             along >= 0.0 && along * along >= dist2 * cos2
         })
+    }
+}
+
+/// The cones of the evidence that may rule out points of one reading's arc.
+struct Candidates {
+    indices: [u8; MAX_EVIDENCE],
+    len: usize,
+}
+
+impl Default for Candidates {
+    fn default() -> Self {
+        Self {
+            indices: [0; MAX_EVIDENCE],
+            len: 0,
+        }
+    }
+}
+
+impl Candidates {
+    /// The cones of other sensors than `own` that count from `since_ns` (current ones
+    /// always) and reach the circle of radius `d` about `mount`, where the arc lies.
+    fn fill(&mut self, evidence: &Evidence, own: u8, mount: Point2<f64>, d: f64, since_ns: u64) {
+        self.len = 0;
+        for (i, c) in evidence.cones().iter().enumerate() {
+            if c.sensor == own || !(c.current || c.stamp_ns >= since_ns) {
+                continue;
+            }
+            let reach = d + c.reach;
+            if (c.mount - mount).norm_squared() < reach * reach {
+                // MAX_EVIDENCE ≤ 256, so every index fits.
+                self.indices[self.len] = i as u8;
+                self.len += 1;
+            }
+        }
+    }
+
+    fn indices(&self) -> &[u8] {
+        &self.indices[..self.len]
     }
 }
 
@@ -252,7 +297,9 @@ pub struct Cone {
     pub mount: Point2<f64>,
     /// Where it looked (unit, current base frame).
     pub axis: Vector2<f64>,
-    /// The squared range it vouches for: the reading less the quantisation margin.
+    /// The range it vouches for: the reading less the quantisation margin (m).
+    pub reach: f64,
+    /// Its square.
     pub reach2: f64,
     /// One of the current readings, not an earlier one.
     pub current: bool,
@@ -260,6 +307,7 @@ pub struct Cone {
 
 /// Most cones [`Evidence`] holds: every sensor's current reading and its history.
 pub const MAX_EVIDENCE: usize = MAX_SENSORS_IN_RING * (1 + HISTORY);
+const _: () = assert!(MAX_EVIDENCE <= 256, "candidate indices are u8");
 
 /// What the free-space trim may take as evidence in one evaluation: every reading's
 /// cone carried into the current base frame once, so each test of a point is a few
@@ -278,6 +326,7 @@ impl Default for Evidence {
             range_m: 0.0,
             mount: Point2::origin(),
             axis: Vector2::x(),
+            reach: 0.0,
             reach2: 0.0,
             current: false,
         };
@@ -318,6 +367,7 @@ impl Evidence {
                 range_m: r.range_m,
                 mount: r.carried * j.mount(),
                 axis: r.carried * j.axis(),
+                reach,
                 reach2: reach * reach,
                 current: is_current,
             };
@@ -581,10 +631,12 @@ mod tests {
         assert!((15.0..30.0).contains(&off), "{off}");
         let readings = [reading(9, 2.0), reading(8, 3.0)];
         let now = Evidence::of(&platform, &readings, &[]);
-        assert!(!beam.heard_elsewhere(nine, q, 0.0, &now, u64::MAX));
+        let mut near = Candidates::default();
+        near.fill(&now, nine.id, nine.mount(), 2.0, u64::MAX);
+        assert!(!beam.heard_elsewhere(q, 0.0, &now, &near));
         // The same spot at the edge of a cone, where only big targets are heard, is
         // ruled out by the C cone.
-        assert!(beam.heard_elsewhere(nine, q, beam.half_angle, &now, u64::MAX));
+        assert!(beam.heard_elsewhere(q, beam.half_angle, &now, &near));
     }
 
     /// A reading taken `back` metres behind the current pose, `age_ns` ago (now = 1 s).

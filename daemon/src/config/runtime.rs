@@ -115,6 +115,10 @@ pub struct RtConfig {
     pub cpu: Option<usize>,
     /// Lock all memory (`mlockall`) so the loop never page-faults.
     pub lock_memory: bool,
+    /// SCHED_FIFO priority of the input threads (serial ingest or simulator, twist,
+    /// perception), below the loop's so it always preempts them; 0 keeps them under
+    /// the normal scheduler. Ignored when `priority` is 0.
+    pub input_priority: u8,
 }
 
 impl Default for RtConfig {
@@ -124,6 +128,7 @@ impl Default for RtConfig {
             priority: 80,
             cpu: None,
             lock_memory: true,
+            input_priority: 70,
         }
     }
 }
@@ -221,6 +226,24 @@ impl RtConfig {
                 format!("{key}.priority"),
                 format!("must be 0 to 99 (got {})", self.priority),
             );
+        }
+        if self.priority > 0 && self.input_priority >= self.priority {
+            v.error(
+                format!("{key}.input_priority"),
+                format!(
+                    "must be below rt.priority ({}) so the loop preempts the inputs (got {})",
+                    self.priority, self.input_priority
+                ),
+            );
+        }
+    }
+
+    /// The input threads' SCHED_FIFO priority, or 0 for the normal scheduler.
+    pub fn inputs_priority(&self) -> u8 {
+        if self.priority == 0 {
+            0
+        } else {
+            self.input_priority
         }
     }
 

@@ -44,6 +44,7 @@ pub fn spawn_ingest(
     tx: Sender<IngestEvent>,
     counters: Arc<Counters>,
     shutdown: Arc<AtomicBool>,
+    priority: u8,
 ) -> Result<JoinHandle<()>, IngestError> {
     let groups = GroupCount::from_u8(config.groups).ok_or(IngestError::Groups(config.groups))?;
     let stage = Stage {
@@ -56,7 +57,10 @@ pub fn spawn_ingest(
     };
     std::thread::Builder::new()
         .name(THREAD_NAME.into())
-        .spawn(move || stage.run())
+        .spawn(move || {
+            crate::rt::input_thread(priority);
+            stage.run()
+        })
         .map_err(IngestError::Spawn)
 }
 
@@ -368,6 +372,7 @@ mod tests {
             tx,
             Arc::new(Counters::default()),
             Arc::new(AtomicBool::new(false)),
+            0,
         );
         assert!(matches!(result, Err(IngestError::Groups(5))));
     }
@@ -383,7 +388,8 @@ mod tests {
             reopen_max: 0.005,
             ..SerialConfig::default()
         };
-        let handle = spawn_ingest(config, tx, counters.clone(), shutdown.clone()).expect("spawn");
+        let handle =
+            spawn_ingest(config, tx, counters.clone(), shutdown.clone(), 0).expect("spawn");
         assert_eq!(handle.thread().name(), Some(THREAD_NAME));
         let event = rx
             .recv_timeout(Duration::from_secs(10))
@@ -412,7 +418,7 @@ mod tests {
         };
         let shutdown = Arc::new(AtomicBool::new(false));
         let handle =
-            spawn_ingest(config, tx, Arc::new(Counters::default()), shutdown).expect("spawn");
+            spawn_ingest(config, tx, Arc::new(Counters::default()), shutdown, 0).expect("spawn");
         handle.join().expect("the thread ends by itself");
     }
 }

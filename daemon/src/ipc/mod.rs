@@ -4,6 +4,8 @@
 //! iceoryx2 ports of `ipc::Service` are not `Send`: every thread opens its own
 //! [`Ipc`] and creates the ports it uses there.
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -51,6 +53,48 @@ pub enum IpcError {
 pub type Pub<T> = Publisher<ipc::Service, T, ()>;
 /// A subscriber of one payload type.
 pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
+
+/// The base controller's side of `<prefix>/twist`: the publisher, and the notifier of
+/// the event service of the same name that wakes the daemon when a twist is out.
+pub struct TwistOut {
+    publisher: Pub<TwistSample>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl TwistOut {
+    /// Publishes one twist and wakes whoever listens. A notification that finds no
+    /// listener is not an error: the daemon may not be running.
+    pub fn send(&self, sample: TwistSample) -> Result<(), IpcError> {
+        publish(&self.publisher, sample)?;
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| IpcError::Transfer(format!("notify: {e:?}")))
+    }
+}
+
+/// The daemon's side of `<prefix>/twist`: the subscriber, and a listener woken by the
+/// publishers' notifications.
+pub struct TwistIn {
+    subscriber: Sub<TwistSample>,
+    listener: Listener<ipc::Service>,
+}
+
+impl TwistIn {
+    /// Waits until a publisher notifies or `timeout` passes, then returns the newest
+    /// twist waiting, if any, and whether a notification came. A publisher that does
+    /// not notify is found at the timeout.
+    pub fn wait(
+        &self,
+        timeout: std::time::Duration,
+    ) -> Result<(Option<TwistSample>, bool), IpcError> {
+        let mut notified = false;
+        self.listener
+            .timed_wait(|_| notified = true, timeout)
+            .map_err(|e| IpcError::Transfer(format!("wait: {e:?}")))?;
+        Ok((receive_newest(&self.subscriber)?, notified))
+    }
+}
 
 /// Quiets iceoryx2's own log to warnings and errors, routed through `tracing`.
 pub fn init_logging() {
@@ -188,14 +232,77 @@ impl Ipc {
         self.publisher(services::TWIST, services::TWIST_QOS)
     }
 
+    fn twist_event(
+        &self,
+    ) -> Result<
+        (
+            String,
+            iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+        ),
+        IpcError,
+    > {
+        let full = services::name(&self.prefix, services::TWIST);
+        let err = |cause: String| IpcError::Service {
+            service: format!("{full} (event)"),
+            cause,
+        };
+        let name = ServiceName::new(&full).map_err(|e| err(format!("{e:?}")))?;
+        let q = services::TWIST_QOS;
+        let factory = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(q.publishers)
+            .max_listeners(q.subscribers)
+            .max_nodes(q.nodes)
+            .open_or_create()
+            .map_err(|e| err(format!("{e:?}")))?;
+        Ok((full, factory))
+    }
+
+    /// The base controller's side of `<prefix>/twist`: publisher and notifier.
+    pub fn twist_out(&self) -> Result<TwistOut, IpcError> {
+        let publisher = self.twist_publisher()?;
+        let (service, event) = self.twist_event()?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError::Port {
+                service,
+                cause: format!("{e:?}"),
+            })?;
+        Ok(TwistOut {
+            publisher,
+            notifier,
+        })
+    }
+
+    /// The daemon's side of `<prefix>/twist`: subscriber and listener.
+    pub fn twist_in(&self) -> Result<TwistIn, IpcError> {
+        let subscriber = self.twist_subscriber()?;
+        let (service, event) = self.twist_event()?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError::Port {
+                service,
+                cause: format!("{e:?}"),
+            })?;
+        Ok(TwistIn {
+            subscriber,
+            listener,
+        })
+    }
+
     /// A subscriber of `<prefix>/twist`.
     pub fn twist_subscriber(&self) -> Result<Sub<TwistSample>, IpcError> {
         self.subscriber(services::TWIST, services::TWIST_QOS)
     }
 }
 
-/// Publishes one sample by value: loans shared memory, writes it in place, sends.
-/// Neither allocates; the sample goes to every connected subscriber.
+/// Publishes one sample by value: loans shared memory, writes it in place, sends; the
+/// sample goes to every connected subscriber. No system call; iceoryx2 0.10's loan
+/// allocates one small reference count on the heap (SPEC §8.3 exempts the publish).
 pub fn publish<T: Debug + ZeroCopySend + Copy>(
     publisher: &Pub<T>,
     value: T,

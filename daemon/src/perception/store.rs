@@ -7,7 +7,7 @@ use ipc_types::wire::{RangeFrame, pulse::pulse_us_to_range_m};
 use nalgebra::Isometry2;
 
 /// Older readings kept per sensor as evidence of free space for the trim.
-pub const HISTORY: usize = 8;
+pub const HISTORY: usize = 4;
 /// Most readings [`ReadingStore::history`] writes.
 pub const MAX_HISTORY: usize = MAX_SENSORS_IN_RING * HISTORY;
 
@@ -149,7 +149,9 @@ impl ReadingStore {
             if now_ns.saturating_sub(latest.stamp_ns) > self.stale_after_ns {
                 continue;
             }
-            for s in track.older.iter().flatten() {
+            // Newest first, which is the order the trim walks them in.
+            let newest_first = (1..=HISTORY).map(|k| (track.older_next + HISTORY - k) % HISTORY);
+            for s in newest_first.filter_map(|k| track.older[k].as_ref()) {
                 if now_ns.saturating_sub(s.stamp_ns) > self.memory_ns {
                     continue;
                 }
@@ -230,15 +232,16 @@ mod tests {
         }
         let now = 2_000 * MS;
         let h = history(&s, now);
-        // Spaced at least 1 s / 8 apart, younger than 1 s, never the current one;
+        // Spaced at least 1 s / HISTORY apart, younger than 1 s, never the current one;
         // sensor 2's current reading is stale, so its history does not count.
         assert!(
             h.iter()
                 .all(|&(id, t)| id == 1 && t >= now - 1_000 * MS && t < now),
             "{h:?}"
         );
-        assert!(h.windows(2).all(|w| w[1].1 - w[0].1 >= 125 * MS), "{h:?}");
-        assert!((4..=HISTORY).contains(&h.len()), "{h:?}");
+        let spacing = 1_000 * MS / HISTORY as u64;
+        assert!(h.windows(2).all(|w| w[1].1 - w[0].1 >= spacing), "{h:?}");
+        assert_eq!(h.len(), HISTORY, "{h:?}");
         assert_eq!(h.last().unwrap().1, 1_900 * MS);
         // No memory, no history.
         s.reconfigure(RangeFilter::None, 300 * MS, 0);

@@ -7,6 +7,7 @@ pub mod haptic_thread;
 pub mod perception_thread;
 pub mod reload;
 pub mod sim_thread;
+pub mod twist_thread;
 
 use crate::cli::check_config::{EXIT_INVALID_CONFIG, report};
 use crate::config::{Config, RangeSource};
@@ -198,6 +199,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         None => (None, None),
     };
     let (frames_tx, frames_rx) = crossbeam_channel::bounded(64);
+    let (twists_tx, twists_rx) = crossbeam_channel::bounded(16);
     let (loop_reload_tx, loop_reload_rx) = crossbeam_channel::bounded(4);
     let (perception_reload_tx, perception_reload_rx) = crossbeam_channel::bounded(4);
     let (handoff_in, handoff_out) = triple_buffer::triple_buffer(&Snapshot::default());
@@ -208,6 +210,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             frames_tx,
             Arc::clone(&counters),
             Arc::clone(&shutdown),
+            config.rt.inputs_priority(),
         )?,
         RangeSource::Sim => {
             let sim = sim_thread::SimThread {
@@ -220,6 +223,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             std::thread::Builder::new()
                 .name("hapticd-sim".into())
                 .spawn(move || {
+                    crate::rt::input_thread(sim.config.rt.inputs_priority());
                     if let Err(e) = sim.run() {
                         tracing::error!("simulator: {e}");
                         stop.store(true, Ordering::Relaxed);
@@ -227,9 +231,21 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
                 })?
         }
     };
+    let twist = twist_thread::TwistThread {
+        config: config.clone(),
+        twists: twists_tx,
+        shutdown: Arc::clone(&shutdown),
+    };
+    let twist = std::thread::Builder::new()
+        .name("hapticd-twist".into())
+        .spawn(move || {
+            crate::rt::input_thread(twist.config.rt.inputs_priority());
+            twist.run()
+        })?;
     let perception = PerceptionThread {
         config: config.clone(),
         frames: frames_rx,
+        twists: twists_rx,
         reloads: perception_reload_rx,
         handoff: handoff_in,
         recorder: Arc::clone(&shared),
@@ -239,7 +255,10 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
     };
     let perception = std::thread::Builder::new()
         .name("hapticd-perception".into())
-        .spawn(move || perception.run())?;
+        .spawn(move || {
+            crate::rt::input_thread(perception.config.rt.inputs_priority());
+            perception.run()
+        })?;
     let haptic = HapticThread {
         config: config.clone(),
         handoff: handoff_out,
@@ -302,7 +321,9 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             &perception_reload_tx,
             &counters,
         );
-        if !shutdown.load(Ordering::Relaxed) && (haptic.is_finished() || perception.is_finished()) {
+        if !shutdown.load(Ordering::Relaxed)
+            && (haptic.is_finished() || perception.is_finished() || twist.is_finished())
+        {
             tracing::error!("a pipeline thread stopped; shutting down");
             shutdown.store(true, Ordering::Relaxed);
         }
@@ -324,6 +345,11 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         Ok(Ok(())) => {}
         Ok(Err(e)) => tracing::error!("perception: {e}"),
         Err(_) => tracing::error!("perception panicked"),
+    }
+    match twist.join() {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => tracing::error!("twist input: {e}"),
+        Err(_) => tracing::error!("the twist thread panicked"),
     }
     let _ = ingest.join();
     if let Some(writer) = record_writer {

@@ -1,27 +1,28 @@
 //! The perception and collision thread: range frames from the ingest and twists from
-//! `<prefix>/twist` in; on each, the obstacles are carried along by dead reckoning and
+//! the twist thread in; on each, the obstacles are carried along by dead reckoning and
 //! judged again, the newest threat goes to the haptic loop through the single-slot
-//! handoff, and every obstacle goes out on `<prefix>/obstacles`.
+//! handoff, and every obstacle goes out on `<prefix>/obstacles`. It sleeps until one
+//! of its inputs has something.
 
-use crate::collision::Twist;
+use super::twist_thread::Received;
 use crate::config::Config;
 use crate::haptics::tick::Snapshot;
 use crate::ingest::IngestEvent;
-use crate::ipc::{Ipc, IpcError, publish, receive_newest};
+use crate::ipc::{Ipc, IpcError, publish};
 use crate::perception::Perception;
 use crate::perception::stage::PerceptionStage;
 use crate::record::{Entry, RecordTx};
 use crate::telemetry::{Counters, Metric, SharedRecorder};
 use crate::time::monotonic_ns;
-use crossbeam_channel::{Receiver, RecvTimeoutError};
+use crossbeam_channel::{Receiver, select};
 use ipc_types::obstacles::{MAX_OBSTACLES, Obstacle, ObstacleSet};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 use triple_buffer::Input;
 
-/// How long the thread waits for a frame before it looks for a twist again.
-const POLL: Duration = Duration::from_millis(1);
+/// Longest sleep without input, so a shutdown is noticed.
+const IDLE: Duration = Duration::from_millis(100);
 
 /// Everything the thread needs, moved into it.
 pub struct PerceptionThread {
@@ -29,6 +30,8 @@ pub struct PerceptionThread {
     pub config: Config,
     /// Range frames and link events from the ingest.
     pub frames: Receiver<IngestEvent>,
+    /// Twists from the twist thread.
+    pub twists: Receiver<Received>,
     /// Reloaded configurations.
     pub reloads: Receiver<Box<Config>>,
     /// The handoff to the haptic loop.
@@ -81,7 +84,6 @@ impl PerceptionThread {
             &self.config.ipc.domain,
             "hapticd-perception",
         )?;
-        let twists = ipc.twist_subscriber()?;
         let obstacles = ipc.obstacles_publisher()?;
         let mut stage = PerceptionStage::new(&self.config);
         let mut pending_frames = [0u64; 16];
@@ -124,24 +126,31 @@ impl PerceptionThread {
                 }
                 IngestEvent::Reply { .. } => false,
             };
-            match self.frames.recv_timeout(POLL) {
-                Ok(event) => changed |= take(event, &mut stage),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => break,
+            let mut twist = None;
+            let mut reload = None;
+            select! {
+                recv(self.frames) -> event => match event {
+                    Ok(event) => changed |= take(event, &mut stage),
+                    Err(_) => break,
+                },
+                recv(self.twists) -> t => twist = t.ok(),
+                recv(self.reloads) -> c => reload = c.ok(),
+                default(IDLE) => {}
             }
             while let Ok(event) = self.frames.try_recv() {
                 changed |= take(event, &mut stage);
             }
-            if let Some(t) = receive_newest(&twists)? {
-                let (twist, received_ns) =
-                    (Twist::new(t.vx_mps, t.vy_mps, t.wz_radps), monotonic_ns());
-                stage.twist(twist, received_ns);
+            if let Some(t) = self.twists.try_iter().last().or(twist) {
+                stage.twist(t.twist, t.received_ns);
                 if let Some(r) = &self.record {
-                    r.send(Entry::Twist { twist, received_ns });
+                    r.send(Entry::Twist {
+                        twist: t.twist,
+                        received_ns: t.received_ns,
+                    });
                 }
                 changed = true;
             }
-            if let Ok(config) = self.reloads.try_recv() {
+            if let Some(config) = self.reloads.try_iter().last().or(reload) {
                 stage.reconfigure(&config);
                 changed = true;
             }

@@ -10,7 +10,7 @@
 use crate::collision::Twist;
 use crate::config::{Config, TwistSource};
 use crate::ingest::IngestEvent;
-use crate::ipc::{Ipc, IpcError, publish, receive_newest};
+use crate::ipc::{Ipc, IpcError, receive_newest};
 use crate::rt::sleep_until;
 use crate::sim::operator::Operator;
 use crate::sim::scenario::Scenario;
@@ -37,8 +37,10 @@ pub enum SimSourceError {
     Ipc(#[from] IpcError),
 }
 
-/// Step of the simulated world (ns).
-const STEP_NS: u64 = 1_000_000;
+/// Step of the simulated world and of the virtual operator (ns). Frames inside a step
+/// still go out at their own time; the thread sleeps in between, so it wakes about
+/// 100 times a second, not at the haptic loop's rate.
+const STEP_NS: u64 = 10_000_000;
 
 /// Everything the thread needs, moved into it.
 pub struct SimThread {
@@ -61,7 +63,7 @@ impl SimThread {
             &self.config.ipc.domain,
             "hapticd-sim",
         )?;
-        let twist_pub = ipc.twist_publisher()?;
+        let twist_pub = ipc.twist_out()?;
         let (forces, twists) = match self.config.source.twist {
             TwistSource::Sim => (Some(ipc.force_subscriber()?), None),
             TwistSource::Ipc => (None, Some(ipc.twist_subscriber()?)),
@@ -85,10 +87,16 @@ impl SimThread {
             let mut felt = ForceSample::default();
             let mut command = Twist::default();
             let mut last_frame_ns = None::<u64>;
-            let mut deadline = monotonic_ns();
+            let (wall_start, sim_start) = (monotonic_ns(), sim.time_ns());
+            let wall_at = |sim_ns: u64| wall_start + sim_ns.saturating_sub(sim_start);
+            // `sim.realtime = false`: no pacing, and no frame dropped for it either.
+            let paced = self.config.sim.realtime;
+            let pace = |sim_ns: u64| {
+                if paced {
+                    sleep_until(wall_at(sim_ns));
+                }
+            };
             while !self.shutdown.load(Ordering::Relaxed) && !sim.finished() {
-                deadline += STEP_NS;
-                sleep_until(deadline);
                 if let Some(f) = &forces {
                     if let Ok(Some(s)) = receive_newest(f) {
                         felt = s;
@@ -101,30 +109,34 @@ impl SimThread {
                 }
                 let step = sim.step(STEP_NS, command);
                 for f in step.frames() {
+                    pace(f.at_ns);
                     decoder.feed(f.bytes(), |m| {
                         if let Ok(Message::Range(frame)) = m {
                             let arrival_ns = monotonic_ns();
                             Counters::bump(&self.counters.frames_accepted);
                             let interval_ns = last_frame_ns.map(|p| arrival_ns.saturating_sub(p));
                             last_frame_ns = Some(arrival_ns);
-                            if self
-                                .frames
-                                .try_send(IngestEvent::Frame {
-                                    frame,
-                                    arrival_ns,
-                                    interval_ns,
-                                })
-                                .is_err()
-                            {
+                            let event = IngestEvent::Frame {
+                                frame,
+                                arrival_ns,
+                                interval_ns,
+                            };
+                            let sent = if paced {
+                                self.frames.try_send(event).is_ok()
+                            } else {
+                                self.frames.send(event).is_ok()
+                            };
+                            if !sent {
                                 Counters::bump(&self.counters.frames_dropped);
                             }
                         }
                     });
                 }
+                pace(step.time_ns);
                 if forces.is_some() && step.twist_due {
                     let mut sample = step.twist_sample();
                     sample.stamp_ns = monotonic_ns();
-                    let _ = publish(&twist_pub, sample);
+                    let _ = twist_pub.send(sample);
                 }
                 if forces.is_some() && operator.done() && step.twist == Twist::default() {
                     break;

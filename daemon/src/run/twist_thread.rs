@@ -1,0 +1,77 @@
+//! The twist thread: waits on `<prefix>/twist` and hands each new twist to the
+//! perception thread, so that thread sleeps until there is work.
+//!
+//! A base controller that notifies the event service of the same name after each
+//! sample (as [`crate::ipc::TwistOut`] does) wakes it at once; one that only publishes
+//! is found within [`FALLBACK`], so any iceoryx2 publisher works. Once twists come with
+//! notifications the thread looks without one only every [`NOTIFIED_FALLBACK`].
+
+use crate::collision::Twist;
+use crate::config::Config;
+use crate::ipc::{Ipc, IpcError};
+use crate::time::monotonic_ns;
+use crossbeam_channel::Sender;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Longest wait for a notification before the subscriber is looked at anyway.
+pub const FALLBACK: Duration = Duration::from_millis(5);
+/// The same while the twists come with notifications.
+pub const NOTIFIED_FALLBACK: Duration = Duration::from_millis(50);
+
+/// A twist as it was received.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Received {
+    /// The twist.
+    pub twist: Twist,
+    /// When it was received (CLOCK_MONOTONIC ns).
+    pub received_ns: u64,
+}
+
+/// Everything the thread needs, moved into it.
+pub struct TwistThread {
+    /// The configuration at start (`[ipc]`).
+    pub config: Config,
+    /// Where the twists go.
+    pub twists: Sender<Received>,
+    /// Set to stop.
+    pub shutdown: Arc<AtomicBool>,
+}
+
+impl TwistThread {
+    /// Runs until shutdown or until the perception thread is gone.
+    pub fn run(self) -> Result<(), IpcError> {
+        let ipc = Ipc::open(
+            &self.config.ipc.prefix,
+            &self.config.ipc.domain,
+            "hapticd-twist",
+        )?;
+        let input = ipc.twist_in()?;
+        let mut timeout = FALLBACK;
+        while !self.shutdown.load(Ordering::Relaxed) {
+            let (twist, notified) = input.wait(timeout)?;
+            let Some(t) = twist else {
+                continue;
+            };
+            // A twist found without a notification: its publisher does not notify.
+            timeout = if notified {
+                NOTIFIED_FALLBACK
+            } else {
+                FALLBACK
+            };
+            let received = Received {
+                twist: Twist::new(t.vx_mps, t.vy_mps, t.wz_radps),
+                received_ns: monotonic_ns(),
+            };
+            // The newest twist is what counts: when the perception thread is behind,
+            // one that cannot be queued is dropped.
+            if let Err(crossbeam_channel::TrySendError::Disconnected(_)) =
+                self.twists.try_send(received)
+            {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
