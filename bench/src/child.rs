@@ -5,7 +5,7 @@
 
 use crate::stats;
 use anyhow::{Context, Result, bail};
-use hapticd::ipc::{Ipc, publish};
+use hapticd::ipc::Ipc;
 use hapticd::time::monotonic_ns;
 use ipc_types::force::ForceSample;
 use std::io::Write;
@@ -160,14 +160,18 @@ pub fn publisher(
     let period = (1e9 / rate_hz) as u64;
     enum Out {
         // The node must outlive its publisher.
-        Shm(#[allow(dead_code)] Ipc, hapticd::ipc::Pub<ForceSample>),
+        Shm(
+            #[allow(dead_code)] Box<Ipc>,
+            Box<hapticd::ipc::Preloaned<ForceSample>>,
+        ),
         Udp(UdpSocket),
     }
-    let out = match udp_port {
+    let mut out = match udp_port {
         None => {
             let ipc = Ipc::open(prefix, domain, "bench-shm-pub")?;
-            let p = ipc.force_publisher()?;
-            Out::Shm(ipc, p)
+            // As the daemon's loop does: the next sample is loaned after each send.
+            let p = hapticd::ipc::Preloaned::new(ipc.force_publisher()?);
+            Out::Shm(Box::new(ipc), Box::new(p))
         }
         Some(port) => {
             let s = UdpSocket::bind("127.0.0.1:0")?;
@@ -181,14 +185,20 @@ pub fn publisher(
         hapticd::rt::sleep_until(deadline);
         deadline += period;
         let s = sample(seq);
-        match &out {
-            Out::Shm(_, p) => publish(p, s)?,
+        let sent = match &mut out {
+            Out::Shm(_, p) => {
+                p.send(s)?;
+                let sent = monotonic_ns();
+                p.prepare();
+                sent
+            }
             Out::Udp(sock) => {
                 let _ = sock.send(&encode_sample(&s))?;
+                monotonic_ns()
             }
-        }
+        };
         if seq > WARMUP_SAMPLES {
-            stats::record(&mut cost, monotonic_ns() - s.stamp_ns);
+            stats::record(&mut cost, sent - s.stamp_ns);
         }
     }
     // What the send call itself took, stamp to return.

@@ -174,10 +174,10 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                 "shm ≥ 5× lower at p50",
                 r50 >= 5.0,
                 format!(
-                    "iceoryx2's send call alone (loan, write, deliver; no system call) takes p50 \
-                     {:.1} µs here, nearly all of its publish→receive, against {:.1} µs for UDP's \
-                     send, which already includes the kernel's delivery to the socket; the transport \
-                     after the send is well under 1 µs",
+                    "iceoryx2's send call alone (write into the loaned sample and deliver; no \
+                     system call) takes p50 {:.1} µs here, nearly all of its publish→receive, \
+                     against {:.1} µs for UDP's send, which already includes the kernel's delivery \
+                     to the socket: at 1 kHz the caches are cold at every send",
                     Pcts::of(&shm_send).p50 / 1e3,
                     Pcts::of(&udp_send).p50 / 1e3
                 ),
@@ -212,8 +212,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         0,
         format!(
             "A publisher process sends {count} `ForceSample`s (64 bytes) at 1 kHz to absolute \
-             deadlines, stamping CLOCK_MONOTONIC just before the send (iceoryx2: loan, write, send on \
-             a service with the daemon's QoS; UDP: encode the same 64 bytes, `send` on a connected \
+             deadlines, stamping CLOCK_MONOTONIC just before the send (iceoryx2: write into the sample \
+             loaned after the previous send, as the daemon's loop does (`ipc::Preloaned`), and send, \
+             on a service with the daemon's QoS; UDP: encode the same 64 bytes, `send` on a connected \
              socket to 127.0.0.1). A subscriber process stamps on receipt; the first {WARMUP_SAMPLES} \
              are not counted. Both are `hapticd-bench child` processes. \
              {} rounds of iceoryx2 then UDP, {} s each, per receive strategy.",

@@ -8,7 +8,7 @@
 //! whose watchdog must command zero force.
 //!
 //! Before it, two rows that need a daemon of their own: an invalid configuration at
-//! start (exit 2), and real-time privileges refused (one warning, runs anyway).
+//! start (exit 2), and real-time privileges refused (one warning for the loop and one for the input threads, runs anyway).
 //!
 //! What must hold: the daemon exits 0 and never panics; each driver's samples are
 //! contiguous in seq (gaps only across restarts); no force is ever non-finite or
@@ -48,8 +48,8 @@ pub struct Options {
     pub twist_stall_every: f64,
     /// Seconds between NaN twists.
     pub nan_every: f64,
-    /// Frames per second of the source.
-    pub rate_hz: f64,
+    /// The scenario hapticd's simulator drives, over the pty, as the source.
+    pub scenario: &'static str,
 }
 
 impl Options {
@@ -64,7 +64,7 @@ impl Options {
             unplug_every: 11.0,
             twist_stall_every: 7.0,
             nan_every: 5.0,
-            rate_hz: 20.0,
+            scenario: "posts",
         }
     }
 
@@ -376,7 +376,8 @@ impl SoakReport {
         }
         let r = &self.rt_refused;
         if r.tried
-            && (r.warnings != 1
+            // One for the loop, one for the input threads (rt.input_priority).
+            && (r.warnings != 2
                 || r.rt_granted != "false"
                 || r.ticks == 0
                 || r.exit_code != Some(0))
@@ -510,7 +511,12 @@ pub fn run(o: &Options, mut progress: impl FnMut(String)) -> Result<SoakReport> 
     report.rt_refused = rt_refused(&o.hapticd)?;
 
     let scene = Scene::new("soak", &o.hapticd)?;
-    let mut source = Source::open(SourceKind::PtyFeed { rate_hz: o.rate_hz }, &scene)?;
+    let mut source = Source::open(
+        SourceKind::Simulator {
+            scenario: o.scenario,
+        },
+        &scene,
+    )?;
     report.source = source.describe();
     let port = source.port().to_owned();
     let config = scene.write_config(&config_text(&scene, &port, "linear", true))?;
@@ -778,7 +784,7 @@ pub fn section(r: &SoakReport, o: &Options, command: &str) -> Section {
     let rt = &r.rt_refused;
     let rt_text = if rt.tried {
         format!(
-            "{} warning, rt_granted {}, {} ticks, exit {}",
+            "{} warnings (loop, input threads), rt_granted {}, {} ticks, exit {}",
             rt.warnings,
             rt.rt_granted,
             rt.ticks,
@@ -826,8 +832,10 @@ pub fn section(r: &SoakReport, o: &Options, command: &str) -> Section {
         problems.join("; "),
     ));
     s.notes.push(format!(
-        "{:.0} s with the daemon at 1 kHz, SCHED_FIFO 80, fed by the {src} (a wall 1.2 m ahead, \
-         twist 0.3 m/s at 50 Hz; {} frames written). Every {} s the driver (`hapticd listen --jsonl \
+        "{:.0} s with the daemon at 1 kHz, SCHED_FIFO 80, fed by {src} (hapticd's simulator run \
+         by the runner: the scenario's wire frames on the pty at the simulated firmware's times, \
+         and the twist of its virtual operator, who feels the daemon's force, at 50 Hz; laps \
+         restart at the goal; {} frames written). Every {} s the driver (`hapticd listen --jsonl \
          --timeout 0.01`, {} of {} under SCHED_FIFO {DRIVER_FIFO_PRIORITY} as a real-time driver \
          runs, with a 1 MB pipe to the runner) is SIGKILLed and a new one started; every {} s a burst of garbage (noise, \
          a frame with a flipped bit, a truncated frame, a foreign NMEA line, every fifth an overlong \

@@ -1,7 +1,12 @@
-//! What feeds the daemon under test. Today: RANGE frames of a wall written by the
-//! bench to a pseudo-terminal at a fixed rate (as `hapticd feed` does), and a twist
-//! published on `<prefix>/twist` at 50 Hz. The simulator (`source.ranges = "sim"`)
-//! replaces both later: [`Source::open`] is the one place to switch, and
+//! What feeds the daemon under test, always through a pseudo-terminal, so the link's
+//! faults (garbage, unplugging) can be injected:
+//! - [`SourceKind::PtyFeed`]: RANGE frames of a wall at a fixed rate (as `hapticd feed`
+//!   does) and a constant twist on `<prefix>/twist` at 50 Hz;
+//! - [`SourceKind::Simulator`]: hapticd's simulator of a scenario, run by the bench:
+//!   its wire frames at their own times, the twist its virtual operator drives,
+//!   feeling the daemon's force on `<prefix>/force` — the closed loop of
+//!   `source.ranges = "sim"`, but across the serial link.
+//!
 //! [`Source::describe`] names the source in every row it drives.
 //!
 //! The pseudo-terminal is reached through a symlink in the scene's folder, so the
@@ -27,6 +32,12 @@ pub enum SourceKind {
     PtyFeed {
         /// Frames per second.
         rate_hz: f64,
+    },
+    /// The simulator of a built-in scenario and its virtual operator; laps restart
+    /// when the course ends.
+    Simulator {
+        /// Built-in scenario name.
+        scenario: &'static str,
     },
 }
 
@@ -95,12 +106,18 @@ impl Source {
     pub fn describe(&self) -> String {
         match self.kind {
             SourceKind::PtyFeed { rate_hz } => format!("pty feed at {rate_hz:.0} Hz"),
+            SourceKind::Simulator { scenario } => {
+                format!("the simulator, {scenario} scenario, over the pty")
+            }
         }
     }
 
     /// Starts writing frames and publishing the twist.
     pub fn start(&mut self) -> Result<()> {
-        let SourceKind::PtyFeed { rate_hz } = self.kind;
+        let rate_hz = match self.kind {
+            SourceKind::PtyFeed { rate_hz } => rate_hz,
+            SourceKind::Simulator { scenario } => return self.start_simulator(scenario),
+        };
         let period_ns = (1e9 / rate_hz.clamp(0.1, 1000.0)) as u64;
         let (link, inject, stop, frames, writes) = (
             Arc::clone(&self.link),
@@ -117,33 +134,9 @@ impl Source {
                     let mut rng = crate::fuzz::Rng::new(0x5eed);
                     let mut next = monotonic_ns();
                     while !stop.load(Ordering::Relaxed) {
-                        let extra =
-                            std::mem::take(&mut *inject.lock().unwrap_or_else(|e| e.into_inner()));
-                        let frame = wall_frame(seq, WALL_M);
-                        if let Ok(mut l) = link.lock()
-                            && let Some(w) = l.writer.as_mut()
-                        {
-                            let mut t = 0;
-                            let written = (|| {
-                                if !extra.is_empty() {
-                                    w.write_all(&extra)?;
-                                }
-                                t = monotonic_ns();
-                                w.write_all(&frame)
-                            })();
-                            match written {
-                                Ok(()) => {
-                                    if let Ok(mut v) = writes.lock() {
-                                        v.push((seq, t));
-                                    }
-                                    frames.fetch_add(1, Ordering::Relaxed);
-                                    seq = seq.wrapping_add(1);
-                                }
-                                // The daemon is not reading (not started, or
-                                // reconnecting): the frame is lost, as on a real link.
-                                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
-                                Err(_) => l.writer = None,
-                            }
+                        if write_frame(&link, &inject, &writes, seq, &wall_frame(seq, WALL_M)) {
+                            frames.fetch_add(1, Ordering::Relaxed);
+                            seq = seq.wrapping_add(1);
                         }
                         // ±20 % jitter around the period, to absolute times.
                         next += period_ns * 4 / 5 + rng.below(period_ns * 2 / 5 + 1);
@@ -198,6 +191,87 @@ impl Source {
         }
     }
 
+    /// Runs the simulator of `scenario` on a thread of its own (iceoryx2 ports stay on
+    /// the thread that made them): it writes each frame to the link when the simulated
+    /// firmware sends it, and publishes the twist its virtual operator drives, feeling
+    /// the daemon's force.
+    fn start_simulator(&mut self, scenario: &'static str) -> Result<()> {
+        use hapticd::collision::Twist;
+        use hapticd::ipc::receive_newest;
+        use hapticd::sim::{Simulator, operator::Operator, scenario::Scenario};
+        let scenario = Scenario::builtin(scenario)?;
+        let config = hapticd::config::Config::default();
+        Simulator::new(&scenario, &config)?;
+        let (link, inject, stop, frames, writes) = (
+            Arc::clone(&self.link),
+            Arc::clone(&self.inject),
+            Arc::clone(&self.stop),
+            Arc::clone(&self.frames),
+            Arc::clone(&self.writes),
+        );
+        let (nan, paused) = (Arc::clone(&self.nan_twist), Arc::clone(&self.twist_paused));
+        let (prefix, domain) = (self.prefix.clone(), self.domain.clone());
+        let (ready_tx, ready_rx) = mpsc::channel();
+        self.threads
+            .push(
+                std::thread::Builder::new()
+                    .name("bench-sim".into())
+                    .spawn(move || {
+                        let ports =
+                            Ipc::open(&prefix, &domain, "bench-simulator").and_then(|ipc| {
+                                let out = ipc.twist_out()?;
+                                let forces = ipc.force_subscriber()?;
+                                Ok((ipc, out, forces))
+                            });
+                        let _ = ready_tx.send(ports.as_ref().err().map(|e| e.to_string()));
+                        let Ok((_ipc, out, forces)) = ports else {
+                            return;
+                        };
+                        const STEP_NS: u64 = 10_000_000;
+                        let mut felt = ipc_types::force::ForceSample::default();
+                        while !stop.load(Ordering::Relaxed) {
+                            let Ok(mut sim) = Simulator::new(&scenario, &config) else {
+                                return;
+                            };
+                            let mut operator = Operator::new(&scenario, &config);
+                            let (wall0, sim0) = (monotonic_ns(), sim.time_ns());
+                            let wall = |t: u64| wall0 + t.saturating_sub(sim0);
+                            while !stop.load(Ordering::Relaxed) && !sim.finished() {
+                                if let Ok(Some(f)) = receive_newest(&forces) {
+                                    felt = f;
+                                }
+                                let command = operator.command(sim.time_ns(), &sim.pose(), &felt);
+                                let step = sim.step(STEP_NS, command);
+                                for f in step.frames() {
+                                    hapticd::rt::sleep_until(wall(f.at_ns));
+                                    if write_frame(&link, &inject, &writes, f.frame.seq, f.bytes())
+                                    {
+                                        frames.fetch_add(1, Ordering::Relaxed);
+                                    }
+                                }
+                                hapticd::rt::sleep_until(wall(step.time_ns));
+                                if step.twist_due && !paused.load(Ordering::Relaxed) {
+                                    let mut t = step.twist_sample();
+                                    t.stamp_ns = monotonic_ns();
+                                    if nan.swap(false, Ordering::Relaxed) {
+                                        t.vx_mps = f64::NAN;
+                                    }
+                                    let _ = out.send(t);
+                                }
+                                if operator.done() && step.twist == Twist::default() {
+                                    break;
+                                }
+                            }
+                        }
+                    })?,
+            );
+        match ready_rx.recv_timeout(Duration::from_secs(30)) {
+            Ok(None) => Ok(()),
+            Ok(Some(e)) => Err(anyhow::anyhow!("simulator's ports: {e}")),
+            Err(_) => Err(anyhow::anyhow!("the simulator did not start")),
+        }
+    }
+
     /// Writes `bytes` on the link before the next frame.
     pub fn inject(&self, bytes: &[u8]) {
         if let Ok(mut v) = self.inject.lock() {
@@ -236,6 +310,47 @@ impl Source {
         l.writer = Some(writer);
         l.pty = Some(pty);
         Ok(())
+    }
+}
+
+/// Writes what is waiting to be injected, then one frame, on the link; records the
+/// frame's `(seq, write time)` and returns whether it went out. A frame the daemon is
+/// not reading (not started, or reconnecting) is lost, as on a real link; a link that
+/// failed otherwise is dropped until [`Source::replug`].
+fn write_frame(
+    link: &Mutex<Link>,
+    inject: &Mutex<Vec<u8>>,
+    writes: &Mutex<Vec<(u16, u64)>>,
+    seq: u16,
+    frame: &[u8],
+) -> bool {
+    let extra = std::mem::take(&mut *inject.lock().unwrap_or_else(|e| e.into_inner()));
+    let Ok(mut l) = link.lock() else {
+        return false;
+    };
+    let Some(w) = l.writer.as_mut() else {
+        return false;
+    };
+    let mut t = 0;
+    let written = (|| {
+        if !extra.is_empty() {
+            w.write_all(&extra)?;
+        }
+        t = monotonic_ns();
+        w.write_all(frame)
+    })();
+    match written {
+        Ok(()) => {
+            if let Ok(mut v) = writes.lock() {
+                v.push((seq, t));
+            }
+            true
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => false,
+        Err(_) => {
+            l.writer = None;
+            false
+        }
     }
 }
 

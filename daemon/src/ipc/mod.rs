@@ -9,6 +9,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use ipc_types::force::ForceSample;
 use ipc_types::obstacles::ObstacleSet;
@@ -16,6 +17,7 @@ use ipc_types::services::{self, Qos};
 use ipc_types::stats::LoopStats;
 use ipc_types::twist::TwistSample;
 use std::fmt::Debug;
+use std::mem::MaybeUninit;
 
 /// Why an iceoryx2 operation failed; the text carries iceoryx2's own error.
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +55,52 @@ pub enum IpcError {
 pub type Pub<T> = Publisher<ipc::Service, T, ()>;
 /// A subscriber of one payload type.
 pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
+
+/// A publisher that keeps its next sample loaned, so the loan — at 1 kHz, with cold
+/// caches and one small heap allocation in iceoryx2 0.10, about 2.5 µs here against
+/// 0.9 µs for write and send (`cargo run -p hapticd --release --example
+/// publish_cost`) — happens after a send, off the path from the value to the
+/// subscriber.
+pub struct Preloaned<T: Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Pub<T>,
+    next: Option<SampleMutUninit<ipc::Service, MaybeUninit<T>, ()>>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Preloaned<T> {
+    /// Wraps `publisher` and loans its first sample.
+    pub fn new(publisher: Pub<T>) -> Self {
+        let mut p = Self {
+            publisher,
+            next: None,
+        };
+        p.prepare();
+        p
+    }
+
+    /// Writes `value` into the loaned sample (loaning one now if none is) and sends it.
+    pub fn send(&mut self, value: T) -> Result<(), IpcError> {
+        let sample = match self.next.take() {
+            Some(s) => s,
+            None => self
+                .publisher
+                .loan_uninit()
+                .map_err(|e| IpcError::Transfer(format!("loan: {e:?}")))?,
+        };
+        sample
+            .write_payload(value)
+            .send()
+            .map(|_| ())
+            .map_err(|e| IpcError::Transfer(format!("send: {e:?}")))
+    }
+
+    /// Loans the next sample, if none is held; call it after [`Self::send`], when
+    /// nothing waits. A failed loan is retried by the next send.
+    pub fn prepare(&mut self) {
+        if self.next.is_none() {
+            self.next = self.publisher.loan_uninit().ok();
+        }
+    }
+}
 
 /// The base controller's side of `<prefix>/twist`: the publisher, and the notifier of
 /// the event service of the same name that wakes the daemon when a twist is out.

@@ -5,7 +5,7 @@
 
 use crate::config::{Config, RtConfig};
 use crate::haptics::tick::{HapticTick, LoopConfig, Snapshot};
-use crate::ipc::{Ipc, IpcError, publish};
+use crate::ipc::{Ipc, IpcError, Preloaned};
 use crate::record::{Entry, RecordTx};
 use crate::rt;
 use crate::telemetry::{Counters, LoopRecorder, Metric};
@@ -81,7 +81,7 @@ impl HapticThread {
             &self.config.ipc.domain,
             "hapticd-loop",
         )?;
-        let publisher = ipc.force_publisher()?;
+        let mut publisher = Preloaned::new(ipc.force_publisher()?);
         let grant = setup(&self.config.rt, &self.counters);
         tracing::info!(
             "haptic loop at {} Hz: SCHED_FIFO {}, mlockall {}, pinned {}",
@@ -114,7 +114,7 @@ impl HapticThread {
             let dt = woke.saturating_sub(last_wake) as f64 * 1e-9;
             last_wake = woke;
             let events = tick.tick(woke, dt, self.handoff.read(), &mut sample);
-            if publish(&publisher, sample).is_err() {
+            if publisher.send(sample).is_err() {
                 Counters::bump(&self.counters.publish_failures);
             }
             if let Some(r) = &self.record {
@@ -129,6 +129,8 @@ impl HapticThread {
                 Counters::bump(&self.counters.stale_events);
             }
             self.recorder.record(Metric::TickWork, done - woke);
+            // The next sample's loan, now that nobody waits for this one.
+            publisher.prepare();
             Counters::bump(&self.counters.ticks);
             self.recorder.poll();
             deadline += period;
