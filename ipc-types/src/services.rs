@@ -9,7 +9,10 @@ pub const FORCE: &str = "force";
 pub const OBSTACLES: &str = "obstacles";
 /// Loop statistics, once per report interval.
 pub const STATS: &str = "stats";
-/// The base controller's twist.
+/// The base controller's twist. An event service of the same name carries the
+/// wake-up: a base controller publishes the sample, then notifies, and the daemon wakes
+/// at once (one that does not notify is still read, within 5 ms). Its notifiers and
+/// listeners are bounded by [`TWIST_QOS`]'s publishers and subscribers.
 pub const TWIST: &str = "twist";
 
 /// The default prefix.
