@@ -37,12 +37,25 @@ impl Options {
     }
 }
 
-/// Runs the measurement.
-pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
+/// One measured run.
+struct Measured {
+    /// Across processes: write to the pty → the subscriber's receipt.
+    across: hdrhistogram::Histogram<u64>,
+    /// Inside the daemon: `--hgrm` frame_to_force.
+    internal: hdrhistogram::Histogram<u64>,
+    missing: u64,
+    sub_fifo: bool,
+    sub_summary: String,
+    load_before: String,
+    load_after: String,
+    summary: String,
+}
+
+/// Feeds the daemon configured by `settings` for `o.secs` and measures.
+fn measure(ctx: &Ctx, o: &Options, settings: &DaemonSettings) -> Result<Measured> {
     let scene = Scene::new("latency", &ctx.hapticd)?;
     let mut source = Source::open(SourceKind::PtyFeed { rate_hz: o.rate_hz }, &scene)?;
-    let settings = DaemonSettings::default();
-    let config = scene.write_config(&scene.config_text(source.port(), &settings))?;
+    let config = scene.write_config(&scene.config_text(source.port(), settings))?;
     let hgrm = scene.dir.join("latency.hgrm");
     let hgrm_arg = hgrm.display().to_string();
     let mut daemon = scene.daemon(&config, &["--hgrm", &hgrm_arg])?;
@@ -111,18 +124,59 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             _ => missing += 1,
         }
     }
+    Ok(Measured {
+        across: hist,
+        internal,
+        missing,
+        sub_fifo,
+        sub_summary,
+        load_before,
+        load_after,
+        summary,
+    })
+}
+
+/// Runs the measurement: the default configuration, then the input threads pinned to
+/// one CPU (`rt.input_cpu = 0`).
+pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
+    let m = measure(ctx, &o, &DaemonSettings::default())?;
+    let pinned = measure(
+        ctx,
+        &o,
+        &DaemonSettings {
+            input_cpu: Some(0),
+            ..DaemonSettings::default()
+        },
+    )?;
+    let Measured {
+        across: hist,
+        internal,
+        missing,
+        sub_fifo,
+        sub_summary,
+        load_before,
+        load_after,
+        summary,
+    } = m;
     let p = Pcts::of(&hist);
     let period = 1e6; // ns at 1 kHz
     let floor = |q: f64| q * period;
     let internal_p = Pcts::of(&internal);
+    let pinned_across = Pcts::of(&pinned.across);
+    let pinned_internal = Pcts::of(&pinned.internal);
     let why = format!(
         "the floor alone (a frame waits for the next tick) is q × 1 ms; inside the daemon \
-         (arrival → publish) it is already p50 {:.0} µs, p99 {:.0} µs: the ingest and perception \
-         threads run under the normal scheduler and wait for a CPU behind the machine's other \
-         processes (load average {} at the end, on {} cores); the rest is the pty's hand-over \
-         to the reader (a kernel worker) and the subscriber's poll",
+         (arrival → publish) it is p50 {:.0} µs, p99 {:.0} µs, of which the hand-over from the \
+         ingest thread to the perception thread on the other CPU (a cross-CPU wake-up in this \
+         VM) is most: with both on one CPU (`rt.input_cpu = 0`, next rows) inside the daemon is \
+         p50 {:.0} µs and across processes p50 {:.0} µs, p99 {:.0} µs; the rest is the pty's \
+         hand-over to the reader (a kernel worker) and the subscriber's poll (load average {} at \
+         the end, on {} cores)",
         internal_p.p50 / 1e3,
         internal_p.p99 / 1e3,
+        pinned_internal.p50 / 1e3,
+        pinned_across.p50 / 1e3,
+        pinned_across.p99 / 1e3,
         crate::machine::loadavg(),
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
@@ -159,6 +213,22 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         ..Section::default()
     };
     s.rows.push(Row::info(
+        "frame→force across processes, input threads on one CPU (`rt.input_cpu = 0`)",
+        format!(
+            "p50 {:.1} µs, p99 {:.1} µs; inside the daemon p50 {:.1} µs, p99 {:.1} µs",
+            pinned_across.p50 / 1e3,
+            pinned_across.p99 / 1e3,
+            pinned_internal.p50 / 1e3,
+            pinned_internal.p99 / 1e3
+        ),
+        format!(
+            "floor {:.0} µs, {:.0} µs",
+            floor(0.5) / 1e3,
+            floor(0.99) / 1e3
+        ),
+        times(ratio(pinned_across.p50, floor(0.5))),
+    ));
+    s.rows.push(Row::info(
         "frame→force inside the daemon (arrival → publish, `--hgrm` frame_to_force)",
         format!(
             "p50 {:.1} µs, p99 {:.1} µs",
@@ -171,8 +241,8 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
     s.notes.push(format!(
         "{} frames of a wall 1.2 m ahead written at {} Hz (±20 % jitter, so they land at \
          every phase of the tick) to the pty master over {} s after 1 s of warm-up; a twist of \
-         0.3 m/s on `<prefix>/twist` at 50 Hz; the daemon at `rt.priority = 80`, 1 kHz, not \
-         pinned (its ingest and perception threads under the normal scheduler). The subscriber \
+         0.3 m/s on `<prefix>/twist` at 50 Hz; the daemon at `rt.priority = 80`, \
+         `rt.input_priority = 70`, 1 kHz, not pinned; then the same with `rt.input_cpu = 0`. The subscriber \
          (`hapticd-bench child force-watch`, {}) polls `<prefix>/force` with a 20 µs sleep and \
          1 ns timer slack between empty polls. {} frames had no matching sample; the subscriber saw \
          {}. Load average {} before, {} after.",

@@ -182,6 +182,8 @@ pub struct DaemonSettings {
     pub rate_hz: f64,
     /// `rt.cpu`.
     pub cpu: Option<usize>,
+    /// `rt.input_cpu`.
+    pub input_cpu: Option<usize>,
     /// `telemetry.report_every` (s).
     pub report_every: f64,
     /// `haptics.law`.
@@ -196,6 +198,7 @@ impl Default for DaemonSettings {
             priority: 80,
             rate_hz: 1000.0,
             cpu: None,
+            input_cpu: None,
             report_every: 1.0,
             law: "linear",
             extra: String::new(),
@@ -219,7 +222,10 @@ impl Scene {
 
     /// The configuration text for a daemon whose serial port is `port`.
     pub fn config_text(&self, port: &Path, s: &DaemonSettings) -> String {
-        let cpu = s.cpu.map(|c| format!("cpu = {c}\n")).unwrap_or_default();
+        let cpu = s.cpu.map(|c| format!("cpu = {c}\n")).unwrap_or_default()
+            + &s.input_cpu
+                .map(|c| format!("input_cpu = {c}\n"))
+                .unwrap_or_default();
         format!(
             "[source]\nranges = \"serial\"\ntwist = \"ipc\"\n\n\
              [serial]\nport = \"{}\"\ngroups = 1\nreopen_min = 0.05\nreopen_max = 0.2\n\n\
@@ -241,7 +247,10 @@ impl Scene {
     /// The configuration of a daemon on its own simulator (ranges and twist, the
     /// virtual operator driving `scenario`), with the settings `s`.
     pub fn sim_config_text(&self, scenario: &str, s: &DaemonSettings) -> String {
-        let cpu = s.cpu.map(|c| format!("cpu = {c}\n")).unwrap_or_default();
+        let cpu = s.cpu.map(|c| format!("cpu = {c}\n")).unwrap_or_default()
+            + &s.input_cpu
+                .map(|c| format!("input_cpu = {c}\n"))
+                .unwrap_or_default();
         format!(
             "[source]\nranges = \"sim\"\ntwist = \"sim\"\n\n\
              [sim]\nscenario = \"{scenario}\"\n\n\

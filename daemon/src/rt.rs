@@ -36,8 +36,15 @@ pub fn set_fifo(priority: u8) -> io::Result<()> {
 /// SCHED_FIFO at `priority` with minimal timer slack, so a frame does not wait behind
 /// the machine's other processes; 0 leaves it under the normal scheduler. A refusal is
 /// logged once per process, and the thread runs on.
-pub fn input_thread(priority: u8) {
+pub fn input_thread(priority: u8, cpu: Option<usize>) {
     static WARNED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    static PIN_WARNED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if let Some(cpu) = cpu
+        && let Err(e) = pin_to_cpu(cpu)
+        && !PIN_WARNED.swap(true, std::sync::atomic::Ordering::Relaxed)
+    {
+        tracing::warn!("pinning the input threads to CPU {cpu} refused ({e}); running unpinned");
+    }
     if priority == 0 {
         return;
     }

@@ -101,7 +101,7 @@ impl Running {
         let (tx, rx) = bounded(capacity);
         let counters = Arc::new(Counters::default());
         let shutdown = Arc::new(AtomicBool::new(false));
-        let handle = spawn_ingest(config, tx, counters.clone(), shutdown.clone(), 0)
+        let handle = spawn_ingest(config, tx, counters.clone(), shutdown.clone(), 0, None)
             .expect("spawn the ingest");
         Self {
             rx,

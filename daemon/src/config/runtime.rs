@@ -119,6 +119,10 @@ pub struct RtConfig {
     /// perception), below the loop's so it always preempts them; 0 keeps them under
     /// the normal scheduler. Ignored when `priority` is 0.
     pub input_priority: u8,
+    /// CPU to pin the input threads to, all on the same one, so a frame's hand-over
+    /// from one to the next is a local wake-up; absent: not pinned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub input_cpu: Option<usize>,
 }
 
 impl Default for RtConfig {
@@ -129,6 +133,7 @@ impl Default for RtConfig {
             cpu: None,
             lock_memory: true,
             input_priority: 70,
+            input_cpu: None,
         }
     }
 }

@@ -33,7 +33,7 @@
 //!
 //! let (tx, rx) = crossbeam_channel::bounded(64);
 //! let shutdown = Arc::new(AtomicBool::new(false));
-//! let ingest = spawn_ingest(SerialConfig::default(), tx, Arc::new(Counters::default()), shutdown, 0)?;
+//! let ingest = spawn_ingest(SerialConfig::default(), tx, Arc::new(Counters::default()), shutdown, 0, None)?;
 //! for event in rx {
 //!     if let IngestEvent::Frame { frame, arrival_ns, .. } = event {
 //!         println!("group {} at {arrival_ns} ns", frame.group);

@@ -45,6 +45,7 @@ pub fn spawn_ingest(
     counters: Arc<Counters>,
     shutdown: Arc<AtomicBool>,
     priority: u8,
+    cpu: Option<usize>,
 ) -> Result<JoinHandle<()>, IngestError> {
     let groups = GroupCount::from_u8(config.groups).ok_or(IngestError::Groups(config.groups))?;
     let stage = Stage {
@@ -58,7 +59,7 @@ pub fn spawn_ingest(
     std::thread::Builder::new()
         .name(THREAD_NAME.into())
         .spawn(move || {
-            crate::rt::input_thread(priority);
+            crate::rt::input_thread(priority, cpu);
             stage.run()
         })
         .map_err(IngestError::Spawn)
@@ -373,6 +374,7 @@ mod tests {
             Arc::new(Counters::default()),
             Arc::new(AtomicBool::new(false)),
             0,
+            None,
         );
         assert!(matches!(result, Err(IngestError::Groups(5))));
     }
@@ -389,7 +391,7 @@ mod tests {
             ..SerialConfig::default()
         };
         let handle =
-            spawn_ingest(config, tx, counters.clone(), shutdown.clone(), 0).expect("spawn");
+            spawn_ingest(config, tx, counters.clone(), shutdown.clone(), 0, None).expect("spawn");
         assert_eq!(handle.thread().name(), Some(THREAD_NAME));
         let event = rx
             .recv_timeout(Duration::from_secs(10))
@@ -417,8 +419,8 @@ mod tests {
             ..SerialConfig::default()
         };
         let shutdown = Arc::new(AtomicBool::new(false));
-        let handle =
-            spawn_ingest(config, tx, Arc::new(Counters::default()), shutdown, 0).expect("spawn");
+        let handle = spawn_ingest(config, tx, Arc::new(Counters::default()), shutdown, 0, None)
+            .expect("spawn");
         handle.join().expect("the thread ends by itself");
     }
 }

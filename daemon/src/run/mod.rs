@@ -211,6 +211,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             Arc::clone(&counters),
             Arc::clone(&shutdown),
             config.rt.inputs_priority(),
+            config.rt.input_cpu,
         )?,
         RangeSource::Sim => {
             let sim = sim_thread::SimThread {
@@ -223,7 +224,10 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             std::thread::Builder::new()
                 .name("hapticd-sim".into())
                 .spawn(move || {
-                    crate::rt::input_thread(sim.config.rt.inputs_priority());
+                    crate::rt::input_thread(
+                        sim.config.rt.inputs_priority(),
+                        sim.config.rt.input_cpu,
+                    );
                     if let Err(e) = sim.run() {
                         tracing::error!("simulator: {e}");
                         stop.store(true, Ordering::Relaxed);
@@ -239,7 +243,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
     let twist = std::thread::Builder::new()
         .name("hapticd-twist".into())
         .spawn(move || {
-            crate::rt::input_thread(twist.config.rt.inputs_priority());
+            crate::rt::input_thread(twist.config.rt.inputs_priority(), twist.config.rt.input_cpu);
             twist.run()
         })?;
     let perception = PerceptionThread {
@@ -256,7 +260,10 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
     let perception = std::thread::Builder::new()
         .name("hapticd-perception".into())
         .spawn(move || {
-            crate::rt::input_thread(perception.config.rt.inputs_priority());
+            crate::rt::input_thread(
+                perception.config.rt.inputs_priority(),
+                perception.config.rt.input_cpu,
+            );
             perception.run()
         })?;
     let haptic = HapticThread {
