@@ -108,11 +108,18 @@ fn run_cyclictest(o: &Options, scene: &Scene) -> Result<(Histogram<u64>, String)
     ))
 }
 
+/// The CPU the input threads go to: another than the loop's.
+fn other_cpu(cpu: usize) -> usize {
+    if cpu == 0 { 1 } else { 0 }
+}
+
 fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<(Histogram<u64>, String)> {
     let mut source = Source::open(SourceKind::PtyFeed { rate_hz: 20.0 }, scene)?;
+    // The loop alone on its CPU, as cyclictest is; the input threads on the other.
     let settings = DaemonSettings {
         priority: o.priority,
         cpu: Some(o.cpu),
+        input_cpu: Some(other_cpu(o.cpu)),
         ..DaemonSettings::default()
     };
     let config = scene.write_config(&scene.config_text(source.port(), &settings))?;
@@ -259,11 +266,16 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             "A B A B: {} rounds of cyclictest then hapticd, {} s each, per condition. Both at \
              SCHED_FIFO priority {}, 1 ms interval, clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, \
              mlockall, the measuring thread pinned to CPU {}. hapticd runs the whole daemon (fed by \
-             the pty at 20 Hz with a twist, publishing every tick); cyclictest only sleeps and \
-             measures. cyclictest runs with `--default-system`, so it does not hold \
+             the pty at 20 Hz with a twist, publishing every tick), its input threads pinned to \
+             CPU {} (`rt.input_cpu`) so the loop has its CPU to itself as cyclictest does; \
+             cyclictest only sleeps and measures. cyclictest runs with `--default-system`, so it does not hold \
              /dev/cpu_dma_latency at 0 for itself, and both see the same power management. \
              cyclictest reports whole µs (truncated): its buckets are taken at their middle (+0.5 µs).",
-            o.rounds, o.secs, o.priority, o.cpu
+            o.rounds,
+            o.secs,
+            o.priority,
+            o.cpu,
+            other_cpu(o.cpu)
         ),
     );
     Ok(section)

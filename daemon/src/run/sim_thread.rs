@@ -39,8 +39,9 @@ pub enum SimSourceError {
 
 /// Step of the simulated world and of the virtual operator (ns). Frames inside a step
 /// still go out at their own time; the thread sleeps in between, so it wakes about
-/// 100 times a second, not at the haptic loop's rate.
-const STEP_NS: u64 = 10_000_000;
+/// 70 times a second (steps and frames), not at the haptic loop's rate. The base
+/// controller's twist (`sim.twist_period`, 20 ms) goes out at step ends.
+const STEP_NS: u64 = 20_000_000;
 
 /// Everything the thread needs, moved into it.
 pub struct SimThread {

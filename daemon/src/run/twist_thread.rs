@@ -18,7 +18,7 @@ use std::time::Duration;
 /// Longest wait for a notification before the subscriber is looked at anyway.
 pub const FALLBACK: Duration = Duration::from_millis(5);
 /// The same while the twists come with notifications.
-pub const NOTIFIED_FALLBACK: Duration = Duration::from_millis(50);
+pub const NOTIFIED_FALLBACK: Duration = Duration::from_millis(250);
 
 /// A twist as it was received.
 #[derive(Debug, Clone, Copy, PartialEq)]
