@@ -119,13 +119,7 @@ impl Source {
             SourceKind::Simulator { scenario } => return self.start_simulator(scenario),
         };
         let period_ns = (1e9 / rate_hz.clamp(0.1, 1000.0)) as u64;
-        let (link, inject, stop, frames, writes) = (
-            Arc::clone(&self.link),
-            Arc::clone(&self.inject),
-            Arc::clone(&self.stop),
-            Arc::clone(&self.frames),
-            Arc::clone(&self.writes),
-        );
+        let (w, stop, frames) = self.writer();
         self.threads.push(
             std::thread::Builder::new()
                 .name("bench-feed".into())
@@ -134,7 +128,7 @@ impl Source {
                     let mut rng = crate::fuzz::Rng::new(0x5eed);
                     let mut next = monotonic_ns();
                     while !stop.load(Ordering::Relaxed) {
-                        if write_frame(&link, &inject, &writes, seq, &wall_frame(seq, WALL_M)) {
+                        if w.write(seq, &wall_frame(seq, WALL_M)) {
                             frames.fetch_add(1, Ordering::Relaxed);
                             seq = seq.wrapping_add(1);
                         }
@@ -202,13 +196,7 @@ impl Source {
         let scenario = Scenario::builtin(scenario)?;
         let config = hapticd::config::Config::default();
         Simulator::new(&scenario, &config)?;
-        let (link, inject, stop, frames, writes) = (
-            Arc::clone(&self.link),
-            Arc::clone(&self.inject),
-            Arc::clone(&self.stop),
-            Arc::clone(&self.frames),
-            Arc::clone(&self.writes),
-        );
+        let (w, stop, frames) = self.writer();
         let (nan, paused) = (Arc::clone(&self.nan_twist), Arc::clone(&self.twist_paused));
         let (prefix, domain) = (self.prefix.clone(), self.domain.clone());
         let (ready_tx, ready_rx) = mpsc::channel();
@@ -244,8 +232,7 @@ impl Source {
                                 let step = sim.step(STEP_NS, command);
                                 for f in step.frames() {
                                     hapticd::rt::sleep_until(wall(f.at_ns));
-                                    if write_frame(&link, &inject, &writes, f.frame.seq, f.bytes())
-                                    {
+                                    if w.write(f.frame.seq, f.bytes()) {
                                         frames.fetch_add(1, Ordering::Relaxed);
                                     }
                                 }
@@ -270,6 +257,19 @@ impl Source {
             Ok(Some(e)) => Err(anyhow::anyhow!("simulator's ports: {e}")),
             Err(_) => Err(anyhow::anyhow!("the simulator did not start")),
         }
+    }
+
+    /// What a writing thread needs: the link side, the stop flag and the frame count.
+    fn writer(&self) -> (LinkWriter, Arc<AtomicBool>, Arc<AtomicU64>) {
+        (
+            LinkWriter {
+                link: Arc::clone(&self.link),
+                inject: Arc::clone(&self.inject),
+                writes: Arc::clone(&self.writes),
+            },
+            Arc::clone(&self.stop),
+            Arc::clone(&self.frames),
+        )
     }
 
     /// Writes `bytes` on the link before the next frame.
@@ -313,43 +313,46 @@ impl Source {
     }
 }
 
-/// Writes what is waiting to be injected, then one frame, on the link; records the
-/// frame's `(seq, write time)` and returns whether it went out. A frame the daemon is
-/// not reading (not started, or reconnecting) is lost, as on a real link; a link that
-/// failed otherwise is dropped until [`Source::replug`].
-fn write_frame(
-    link: &Mutex<Link>,
-    inject: &Mutex<Vec<u8>>,
-    writes: &Mutex<Vec<(u16, u64)>>,
-    seq: u16,
-    frame: &[u8],
-) -> bool {
-    let extra = std::mem::take(&mut *inject.lock().unwrap_or_else(|e| e.into_inner()));
-    let Ok(mut l) = link.lock() else {
-        return false;
-    };
-    let Some(w) = l.writer.as_mut() else {
-        return false;
-    };
-    let mut t = 0;
-    let written = (|| {
-        if !extra.is_empty() {
-            w.write_all(&extra)?;
-        }
-        t = monotonic_ns();
-        w.write_all(frame)
-    })();
-    match written {
-        Ok(()) => {
-            if let Ok(mut v) = writes.lock() {
-                v.push((seq, t));
+/// A writing thread's side of the link.
+struct LinkWriter {
+    link: Arc<Mutex<Link>>,
+    inject: Arc<Mutex<Vec<u8>>>,
+    writes: Arc<Mutex<Vec<(u16, u64)>>>,
+}
+
+impl LinkWriter {
+    /// Writes what is waiting to be injected, then one frame, on the link; records the
+    /// frame's `(seq, write time)` and returns whether it went out. A frame the daemon
+    /// is not reading (not started, or reconnecting) is lost, as on a real link; a link
+    /// that failed otherwise is dropped until [`Source::replug`].
+    fn write(&self, seq: u16, frame: &[u8]) -> bool {
+        let extra = std::mem::take(&mut *self.inject.lock().unwrap_or_else(|e| e.into_inner()));
+        let Ok(mut l) = self.link.lock() else {
+            return false;
+        };
+        let Some(w) = l.writer.as_mut() else {
+            return false;
+        };
+        let mut t = 0;
+        let written = (|| {
+            if !extra.is_empty() {
+                w.write_all(&extra)?;
             }
-            true
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => false,
-        Err(_) => {
-            l.writer = None;
-            false
+            t = monotonic_ns();
+            w.write_all(frame)
+        })();
+        match written {
+            Ok(()) => {
+                if let Ok(mut v) = self.writes.lock() {
+                    v.push((seq, t));
+                }
+                true
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => false,
+            Err(_) => {
+                l.writer = None;
+                false
+            }
         }
     }
 }

@@ -31,7 +31,26 @@ struct Stored {
     pose: Isometry2<f64>,
 }
 
+impl Stored {
+    /// The reading of sensor `sensor`, carried into the current frame by `carry`.
+    fn reading(&self, sensor: u8, carry: &impl Fn(&Isometry2<f64>) -> Isometry2<f64>) -> Reading {
+        Reading {
+            sensor,
+            range_m: self.range_m,
+            stamp_ns: self.stamp_ns,
+            carried: carry(&self.pose),
+        }
+    }
+}
+
 impl Track {
+    /// The latest reading, unless it is older than `stale_after_ns` at `now_ns`.
+    fn current(&self, now_ns: u64, stale_after_ns: u64) -> Option<&Stored> {
+        self.latest
+            .as_ref()
+            .filter(|s| now_ns.saturating_sub(s.stamp_ns) <= stale_after_ns)
+    }
+
     fn push(&mut self, range_m: f64, filter: RangeFilter) -> f64 {
         self.raw[usize::from(self.next)] = range_m;
         self.next = (self.next + 1) % 3;
@@ -114,23 +133,14 @@ impl ReadingStore {
     ) -> usize {
         let mut n = 0;
         for (i, track) in self.tracks.iter().enumerate() {
-            let Some(s) = track.latest else { continue };
-            if now_ns.saturating_sub(s.stamp_ns) > self.stale_after_ns {
-                continue;
+            if let Some(s) = track.current(now_ns, self.stale_after_ns) {
+                out[n] = s.reading(i as u8 + 1, &carry);
+                n += 1;
             }
-            out[n] = Reading {
-                sensor: i as u8 + 1,
-                range_m: s.range_m,
-                stamp_ns: s.stamp_ns,
-                carried: carry(&s.pose),
-            };
-            n += 1;
         }
         n
     }
-}
 
-impl ReadingStore {
     /// Writes the earlier readings younger than the memory at `now_ns` of every sensor
     /// that has a current one into `out`, carried like [`Self::current`], and returns
     /// how many.
@@ -145,23 +155,16 @@ impl ReadingStore {
             return 0;
         }
         for (i, track) in self.tracks.iter().enumerate() {
-            let Some(latest) = track.latest else { continue };
-            if now_ns.saturating_sub(latest.stamp_ns) > self.stale_after_ns {
+            if track.current(now_ns, self.stale_after_ns).is_none() {
                 continue;
             }
             // Newest first, which is the order the trim walks them in.
             let newest_first = (1..=HISTORY).map(|k| (track.older_next + HISTORY - k) % HISTORY);
             for s in newest_first.filter_map(|k| track.older[k].as_ref()) {
-                if now_ns.saturating_sub(s.stamp_ns) > self.memory_ns {
-                    continue;
+                if now_ns.saturating_sub(s.stamp_ns) <= self.memory_ns {
+                    out[n] = s.reading(i as u8 + 1, &carry);
+                    n += 1;
                 }
-                out[n] = Reading {
-                    sensor: i as u8 + 1,
-                    range_m: s.range_m,
-                    stamp_ns: s.stamp_ns,
-                    carried: carry(&s.pose),
-                };
-                n += 1;
             }
         }
         n
