@@ -88,6 +88,9 @@ impl PerceptionThread {
         let mut stage = PerceptionStage::new(&self.config);
         let mut pending_frames = [0u64; 16];
         let mut evaluations = 0u64;
+        // A closed input is replaced by one that never fires, so `select!` does not
+        // return at once, again and again, while the daemon notices and shuts down.
+        let (mut twists, mut reloads) = (self.twists.clone(), self.reloads.clone());
         while !self.shutdown.load(Ordering::Relaxed) {
             let mut changed = false;
             let mut n_pending = 0;
@@ -133,14 +136,20 @@ impl PerceptionThread {
                     Ok(event) => changed |= take(event, &mut stage),
                     Err(_) => break,
                 },
-                recv(self.twists) -> t => twist = t.ok(),
-                recv(self.reloads) -> c => reload = c.ok(),
+                recv(twists) -> t => match t {
+                    Ok(t) => twist = Some(t),
+                    Err(_) => twists = crossbeam_channel::never(),
+                },
+                recv(reloads) -> c => match c {
+                    Ok(c) => reload = Some(c),
+                    Err(_) => reloads = crossbeam_channel::never(),
+                },
                 default(IDLE) => {}
             }
             while let Ok(event) = self.frames.try_recv() {
                 changed |= take(event, &mut stage);
             }
-            if let Some(t) = self.twists.try_iter().last().or(twist) {
+            if let Some(t) = twists.try_iter().last().or(twist) {
                 stage.twist(t.twist, t.received_ns);
                 if let Some(r) = &self.record {
                     r.send(Entry::Twist {
@@ -150,7 +159,7 @@ impl PerceptionThread {
                 }
                 changed = true;
             }
-            if let Some(config) = self.reloads.try_iter().last().or(reload) {
+            if let Some(config) = reloads.try_iter().last().or(reload) {
                 stage.reconfigure(&config);
                 changed = true;
             }
