@@ -426,6 +426,18 @@ mod tests {
         (config, platform, model, beam)
     }
 
+    /// `beam`'s obstacle behind `r` with `current` and `earlier` readings as evidence.
+    fn judge<P: SweptPath>(
+        beam: &BeamModel,
+        platform: &Platform,
+        path: &P,
+        r: &Reading,
+        current: &[Reading],
+        earlier: &[Reading],
+    ) -> Option<Obstacle> {
+        beam.obstacle(platform, path, r, &Evidence::of(platform, current, earlier))
+    }
+
     fn reading(sensor: u8, range_m: f64) -> Reading {
         Reading::new(sensor, range_m, 0)
     }
@@ -434,33 +446,9 @@ mod tests {
     fn nothing_seen_is_no_obstacle() {
         let (_, platform, model, beam) = setup(|_| {});
         let path = model.path(&Twist::new(0.5, 0.0, 0.0));
-        assert!(
-            beam.obstacle(
-                &platform,
-                &path,
-                &reading(8, 6.0),
-                &Evidence::of(&platform, &[], &[])
-            )
-            .is_none()
-        );
-        assert!(
-            beam.obstacle(
-                &platform,
-                &path,
-                &reading(8, f64::NAN),
-                &Evidence::of(&platform, &[], &[])
-            )
-            .is_none()
-        );
-        assert!(
-            beam.obstacle(
-                &platform,
-                &path,
-                &reading(13, 1.0),
-                &Evidence::of(&platform, &[], &[])
-            )
-            .is_none()
-        );
+        assert!(judge(&beam, &platform, &path, &reading(8, 6.0), &[], &[]).is_none());
+        assert!(judge(&beam, &platform, &path, &reading(8, f64::NAN), &[], &[]).is_none());
+        assert!(judge(&beam, &platform, &path, &reading(13, 1.0), &[], &[]).is_none());
     }
 
     #[test]
@@ -469,14 +457,10 @@ mod tests {
         let toward = model.path(&Twist::new(0.3, 0.0, 0.0));
         let away = model.path(&Twist::new(-0.3, 0.0, 0.0));
         let r = reading(8, beam.min_range);
-        let hit = beam
-            .obstacle(&platform, &toward, &r, &Evidence::of(&platform, &[], &[]))
-            .unwrap();
+        let hit = judge(&beam, &platform, &toward, &r, &[], &[]).unwrap();
         assert!(hit.touching && hit.assessment.in_path);
         assert!(hit.assessment.path_length_m.unwrap() < 2e-3);
-        let gone = beam
-            .obstacle(&platform, &away, &r, &Evidence::of(&platform, &[], &[]))
-            .unwrap();
+        let gone = judge(&beam, &platform, &away, &r, &[], &[]).unwrap();
         assert!(!gone.assessment.in_path);
     }
 
@@ -486,14 +470,7 @@ mod tests {
         // Sensor 7 looks out at 30° from the front-left corner; going straight, only the
         // arc's edge at 0° lies in the path.
         let path = model.path(&Twist::new(0.5, 0.0, 0.0));
-        let o = beam
-            .obstacle(
-                &platform,
-                &path,
-                &reading(7, 1.0),
-                &Evidence::of(&platform, &[], &[]),
-            )
-            .unwrap();
+        let o = judge(&beam, &platform, &path, &reading(7, 1.0), &[], &[]).unwrap();
         assert!(o.assessment.in_path);
         let sensor = platform.sensor(7).unwrap();
         assert!((o.point - sensor.point_at(1.0, -beam.half_angle)).norm() < 1e-12);
@@ -502,13 +479,7 @@ mod tests {
             ..beam
         };
         assert!(
-            !axis
-                .obstacle(
-                    &platform,
-                    &path,
-                    &reading(7, 1.0),
-                    &Evidence::of(&platform, &[], &[])
-                )
+            !judge(&axis, &platform, &path, &reading(7, 1.0), &[], &[])
                 .unwrap()
                 .assessment
                 .in_path
@@ -534,14 +505,7 @@ mod tests {
             &Evidence::of(&platform, &readings, &[]),
         )
         .unwrap();
-        let trimmed = beam
-            .obstacle(
-                &platform,
-                &path,
-                &readings[0],
-                &Evidence::of(&platform, &readings, &[]),
-            )
-            .unwrap();
+        let trimmed = judge(&beam, &platform, &path, &readings[0], &readings, &[]).unwrap();
         assert!(untrimmed.assessment.in_path, "{untrimmed:?}");
         assert!(!trimmed.assessment.in_path, "{trimmed:?}");
         let eight = platform.sensor(8).unwrap();
@@ -552,14 +516,7 @@ mod tests {
         assert!(v.dot(&eight.axis()) >= v.norm() * beam.trim_cos2(0.0).sqrt());
         // Had sensor 8 seen something nearer than that spot, nothing is ruled out.
         let blocked = [reading(7, 1.0), reading(8, 1.05)];
-        let kept = beam
-            .obstacle(
-                &platform,
-                &path,
-                &blocked[0],
-                &Evidence::of(&platform, &blocked, &[]),
-            )
-            .unwrap();
+        let kept = judge(&beam, &platform, &path, &blocked[0], &blocked, &[]).unwrap();
         assert!(kept.assessment.in_path);
     }
 
@@ -587,28 +544,14 @@ mod tests {
         // edge. Sensor 8 looks through that spot with its pattern-C cone (the spot is
         // 25.5° off its axis) and heard nothing nearer than 1.17 m; a target big enough
         // for sensor 7 to hear at its cone's edge would have been heard by 8.
-        let matched = beam
-            .obstacle(
-                &platform,
-                &path,
-                &readings[0],
-                &Evidence::of(&platform, &readings, &[]),
-            )
-            .unwrap();
+        let matched = judge(&beam, &platform, &path, &readings[0], &readings, &[]).unwrap();
         assert!(!matched.assessment.in_path, "{matched:?}");
         // Pattern A alone (the spec's literal rule) leaves the phantom straight ahead.
         let pattern_a = BeamModel {
             trim_cones: trim_cones(TrimCone::A, &Config::default().sonar),
             ..beam.clone()
         };
-        let phantom = pattern_a
-            .obstacle(
-                &platform,
-                &path,
-                &readings[0],
-                &Evidence::of(&platform, &readings, &[]),
-            )
-            .unwrap();
+        let phantom = judge(&pattern_a, &platform, &path, &readings[0], &readings, &[]).unwrap();
         assert!(phantom.assessment.in_path, "{phantom:?}");
         assert!((phantom.assessment.path_length_m.unwrap() - 0.48).abs() < 0.01);
     }
@@ -657,14 +600,7 @@ mod tests {
         // heard 4.4 m of free space.
         let now = 1_000_000_000;
         let current = [Reading::new(7, 0.226, now), Reading::new(8, 4.4, now)];
-        let alone = beam
-            .obstacle(
-                &platform,
-                &path,
-                &current[0],
-                &Evidence::of(&platform, &current, &[]),
-            )
-            .unwrap();
+        let alone = judge(&beam, &platform, &path, &current[0], &current, &[]).unwrap();
         assert!(alone.assessment.in_path, "{alone:?}");
         // Sensor 7 heard the jamb then too (0.35 m from 0.25 m back): the echo was there,
         // so the free space seen then rules the phantom out.
@@ -681,14 +617,7 @@ mod tests {
             ),
             now - 500_000_000
         );
-        let cleared = beam
-            .obstacle(
-                &platform,
-                &path,
-                &current[0],
-                &Evidence::of(&platform, &current, &history),
-            )
-            .unwrap();
+        let cleared = judge(&beam, &platform, &path, &current[0], &current, &history).unwrap();
         assert!(!cleared.assessment.in_path, "{cleared:?}");
         // Had sensor 7 heard nothing then, its echo is new (someone stepped in): only the
         // current readings count and the point stays in the path.
@@ -704,14 +633,7 @@ mod tests {
             ),
             now
         );
-        let kept = beam
-            .obstacle(
-                &platform,
-                &path,
-                &current[0],
-                &Evidence::of(&platform, &current, &moved_in),
-            )
-            .unwrap();
+        let kept = judge(&beam, &platform, &path, &current[0], &current, &moved_in).unwrap();
         assert!(kept.assessment.in_path, "{kept:?}");
         // A far reading is consistent only up to the distance moved: 0.9 m then from
         // 0.25 m back cannot be the same echo as 0.226 m now.
@@ -741,14 +663,7 @@ mod tests {
         });
         let path = model.path(&Twist::new(0.5, 0.0, 0.0));
         let readings = [reading(1, 1.0), reading(2, 3.0)];
-        let o = beam
-            .obstacle(
-                &platform,
-                &path,
-                &readings[0],
-                &Evidence::of(&platform, &readings, &[]),
-            )
-            .unwrap();
+        let o = judge(&beam, &platform, &path, &readings[0], &readings, &[]).unwrap();
         assert!((o.point - Point2::new(1.29, 0.0)).norm() < 1e-12, "{o:?}");
     }
 }

@@ -144,6 +144,14 @@ impl TwistIn {
     }
 }
 
+/// The error of a port that could not be created on `service`.
+fn port_error<E: Debug>(service: String) -> impl FnOnce(E) -> IpcError {
+    move |e| IpcError::Port {
+        service,
+        cause: format!("{e:?}"),
+    }
+}
+
 /// Quiets iceoryx2's own log to warnings and errors, routed through `tracing`.
 pub fn init_logging() {
     set_log_level(LogLevel::Warn);
@@ -224,10 +232,7 @@ impl Ipc {
         factory
             .publisher_builder()
             .create()
-            .map_err(|e| IpcError::Port {
-                service,
-                cause: format!("{e:?}"),
-            })
+            .map_err(port_error(service))
     }
 
     fn subscriber<T: Debug + ZeroCopySend + 'static>(
@@ -239,10 +244,7 @@ impl Ipc {
         factory
             .subscriber_builder()
             .create()
-            .map_err(|e| IpcError::Port {
-                service,
-                cause: format!("{e:?}"),
-            })
+            .map_err(port_error(service))
     }
 
     /// The publisher of `<prefix>/force`.
@@ -315,10 +317,7 @@ impl Ipc {
         let notifier = event
             .notifier_builder()
             .create()
-            .map_err(|e| IpcError::Port {
-                service,
-                cause: format!("{e:?}"),
-            })?;
+            .map_err(port_error(service))?;
         Ok(TwistOut {
             publisher,
             notifier,
@@ -332,10 +331,7 @@ impl Ipc {
         let listener = event
             .listener_builder()
             .create()
-            .map_err(|e| IpcError::Port {
-                service,
-                cause: format!("{e:?}"),
-            })?;
+            .map_err(port_error(service))?;
         Ok(TwistIn {
             subscriber,
             listener,
