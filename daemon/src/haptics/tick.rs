@@ -179,7 +179,15 @@ impl HapticTick {
         } else {
             (self.gain + step).min(1.0)
         };
-        let shaped = self.shaper.shape(raw * self.gain, dt_s);
+        // While stale the force only falls (SPEC §8.5): the prediction from the last
+        // frame may still be rising, and the output may still be slewing up to it, but
+        // nothing new justifies more force than the operator already feels.
+        let target = if stale {
+            (raw * self.gain).min(self.shaper.last())
+        } else {
+            raw * self.gain
+        };
+        let shaped = self.shaper.shape(target, dt_s);
 
         let mut f = shaped.flags;
         match &snap.threat {
@@ -326,6 +334,33 @@ mod tests {
                 && !out.has(flags::STALE_TWIST)
                 && out.has(flags::NO_THREAT)
         );
+    }
+
+    #[test]
+    fn stale_input_never_raises_the_force() {
+        // The force is still slewing up (200 N/s) towards a threat that keeps coming
+        // closer when the link goes down: from then on it only falls.
+        let mut tick = HapticTick::new(LoopConfig::from_config(&Config::default()));
+        let t = Some(threat(1.2, 0.3, 0));
+        let rising = run(&mut tick, t, T0, 15).magnitude_n;
+        assert!(rising > 1.0, "{rising}");
+        let down = Snapshot {
+            link_up: false,
+            ..fresh(t, T0 + 15 * MS)
+        };
+        let mut out = ForceSample::default();
+        let mut last = rising;
+        for k in 15..400 {
+            tick.tick(T0 + k * MS, 1e-3, &down, &mut out);
+            assert!(out.has(flags::STALE_RANGES));
+            assert!(
+                out.magnitude_n <= last,
+                "{} after {last} at tick {k}",
+                out.magnitude_n
+            );
+            last = out.magnitude_n;
+        }
+        assert_eq!(out.magnitude_n, 0.0);
     }
 
     #[test]
