@@ -17,30 +17,54 @@ use support::daemon::{
     Feeder, Pty, Rig, SPEED, Scene, TwistSource, WALL_M, contiguous, flags_of, magnitude, unique,
 };
 
-/// The frames keep saying 1.2 m while dead reckoning carries the wall closer between
-/// them, so the force rises by up to k·v·(frame period) ≈ 4·0.3·0.05 = 0.06 N and falls
-/// back at each frame; allow that and the frame period's jitter.
+/// Between frames dead reckoning carries the wall closer, and each sample is checked
+/// against the law at its own frame's age, so what is left is the perception thread's
+/// delay after the frame's arrival and the shaper's lag of a tick.
 const TOLERANCE: f64 = 0.15;
 
-/// The force the configured law gives for the wall, computed by the library from the
-/// same frame: path length from the exact model with the worst-case bearing.
-fn expected_force(config: &Config) -> f64 {
-    let mut p = Perception::new(config);
-    p.take_twist(Twist::new(SPEED, 0.0, 0.0), 1);
-    let mut decoder = Decoder::new();
-    let bytes = wall_frame(0, WALL_M);
-    let mut frame = None;
-    decoder.feed(&bytes, |m| {
-        if let Ok(Message::Range(f)) = m {
-            frame = Some(f);
-        }
-    });
-    p.take_frame(&frame.expect("the wall frame decodes"), 1);
-    let threat = p.evaluate(1).expect("the wall is in the path");
-    let v_max = hapticd::platform::Platform::from_config(config).v_max;
-    Law::from_config(&config.haptics, v_max).force(threat.path_length_m, threat.approach_speed_mps)
+/// What the configured law gives for the wall, computed by the library from the same
+/// frame: path length from the exact model with the worst-case bearing.
+struct Expected {
+    path_length_m: f64,
+    law: Law,
 }
 
+impl Expected {
+    fn new(config: &Config) -> Self {
+        let mut p = Perception::new(config);
+        p.take_twist(Twist::new(SPEED, 0.0, 0.0), 1);
+        let mut decoder = Decoder::new();
+        let bytes = wall_frame(0, WALL_M);
+        let mut frame = None;
+        decoder.feed(&bytes, |m| {
+            if let Ok(Message::Range(f)) = m {
+                frame = Some(f);
+            }
+        });
+        p.take_frame(&frame.expect("the wall frame decodes"), 1);
+        let threat = p.evaluate(1).expect("the wall is in the path");
+        let v_max = hapticd::platform::Platform::from_config(config).v_max;
+        Self {
+            path_length_m: threat.path_length_m,
+            law: Law::from_config(&config.haptics, v_max),
+        }
+    }
+
+    /// The force at the moment the frame arrived.
+    fn force(&self) -> f64 {
+        self.law.force(self.path_length_m, SPEED)
+    }
+
+    /// The force of a sample taken `stamp_ns − range_stamp_ns` after its frame: the
+    /// daemon predicts the wall closer by the distance driven since (SPEC §8.1), so a
+    /// late frame (a loaded machine) is no error.
+    fn force_at(&self, v: &Value) -> f64 {
+        let age = v["stamp_ns"].as_u64().unwrap_or(0) as f64
+            - v["range_stamp_ns"].as_u64().unwrap_or(0) as f64;
+        self.law
+            .force(self.path_length_m - SPEED * age * 1e-9, SPEED)
+    }
+}
 #[test]
 fn a_wall_ahead_gives_the_laws_force_and_turning_away_clears_it() {
     let scene = Scene::new("pipe");
@@ -49,8 +73,8 @@ fn a_wall_ahead_gives_the_laws_force_and_turning_away_clears_it() {
     let mut reader = pty.writer();
     let config_path = scene.config(&pty.path, "");
     let config = Config::load(&config_path).unwrap();
-    let want = expected_force(&config);
-    assert!(want > 3.0, "{want}");
+    let want = Expected::new(&config);
+    assert!(want.force() > 3.0, "{}", want.force());
 
     let twist = TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
     let daemon = scene.daemon(&config_path, &[]);
@@ -78,7 +102,7 @@ fn a_wall_ahead_gives_the_laws_force_and_turning_away_clears_it() {
     let tolerance = TOLERANCE;
     listener.until("at the law's force", |v| {
         flags_of(v) & (flags::NO_THREAT | flags::STALE_RANGES | flags::STALE_TWIST) == 0
-            && (magnitude(v) - want).abs() < tolerance
+            && (magnitude(v) - want.force_at(v)).abs() < tolerance
     });
     let run: Vec<Value> = (0..300)
         .map(|_| {
@@ -89,7 +113,8 @@ fn a_wall_ahead_gives_the_laws_force_and_turning_away_clears_it() {
         .collect();
     contiguous(&run);
     for v in &run {
-        assert!((magnitude(v) - want).abs() < tolerance, "{v} vs {want}");
+        let at = want.force_at(v);
+        assert!((magnitude(v) - at).abs() < tolerance, "{v} vs {at}");
         assert_eq!(v["law"], "linear");
         assert!(v["sensor"] == 8 || v["sensor"] == 9, "{v}");
         let f = v["force"].as_array().unwrap();
@@ -146,9 +171,10 @@ fn the_law_swaps_while_running_without_a_gap_or_a_step() {
     }
     let mut staircase = Config::load(config_path).unwrap();
     staircase.haptics.law = hapticd::config::LawKind::Staircase;
-    let want = expected_force(&staircase);
-    let last = magnitude(samples.last().unwrap());
-    assert!((last - want).abs() < TOLERANCE, "{last} vs {want}");
+    let want = Expected::new(&staircase);
+    let last = samples.last().unwrap();
+    let at = want.force_at(last);
+    assert!((magnitude(last) - at).abs() < TOLERANCE, "{last} vs {at}");
     daemon
         .log
         .wait_for("saying it reloaded", |l| l.contains("reloaded"));

@@ -98,6 +98,7 @@ fn sample_json(s: &ForceSample, latency_ns: u64) -> serde_json::Value {
         "flags": s.flags,
         "flag_names": flag_names(s.flags),
         "range_seq": s.range_seq,
+        "range_stamp_ns": s.range_stamp_ns,
     })
 }
 
