@@ -16,7 +16,7 @@ use crate::sim::operator::Operator;
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
 use crate::telemetry::Counters;
-use crate::time::monotonic_ns;
+use crate::time::{monotonic_ns, secs_to_ns};
 use crossbeam_channel::Sender;
 use ipc_types::force::ForceSample;
 use ipc_types::wire::{Decoder, Message};
@@ -37,11 +37,18 @@ pub enum SimSourceError {
     Ipc(#[from] IpcError),
 }
 
-/// Step of the simulated world and of the virtual operator (ns). Frames inside a step
-/// still go out at their own time; the thread sleeps in between, so it wakes about
-/// 70 times a second (steps and frames), not at the haptic loop's rate. The base
-/// controller's twist (`sim.twist_period`, 20 ms) goes out at step ends.
+/// Longest step of the simulated world and of the virtual operator (ns). Frames inside
+/// a step still go out at their own time; the thread sleeps in between, so it wakes
+/// about 70 times a second (steps and frames), not at the haptic loop's rate. The base
+/// controller's twist goes out at step ends, so a `sim.twist_period` shorter than this
+/// shortens the step to it.
 const STEP_NS: u64 = 20_000_000;
+
+/// The step for a twist period of `twist_period_s`: [`STEP_NS`], or the period if the
+/// base controller publishes more often, so every period gets its own twist.
+pub fn step_ns(twist_period_s: f64) -> u64 {
+    STEP_NS.min(secs_to_ns(twist_period_s).max(1))
+}
 
 /// Everything the thread needs, moved into it.
 pub struct SimThread {
@@ -80,6 +87,7 @@ impl SimThread {
             at_ns: monotonic_ns(),
         });
         self.counters.serial_up.store(true, Ordering::Relaxed);
+        let step_ns = step_ns(self.config.sim.twist_period);
         let mut laps = 0u64;
         while !self.shutdown.load(Ordering::Relaxed) {
             let mut sim = Simulator::new(&scenario, &self.config)?;
@@ -108,7 +116,7 @@ impl SimThread {
                 {
                     command = Twist::new(t.vx_mps, t.vy_mps, t.wz_radps);
                 }
-                let step = sim.step(STEP_NS, command);
+                let step = sim.step(step_ns, command);
                 for f in step.frames() {
                     pace(f.at_ns);
                     decoder.feed(f.bytes(), |m| {
@@ -161,5 +169,31 @@ impl SimThread {
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_faster_base_controller_shortens_the_step() {
+        assert_eq!(step_ns(0.02), STEP_NS);
+        assert_eq!(step_ns(0.5), STEP_NS);
+        assert_eq!(step_ns(0.005), 5_000_000);
+        assert_eq!(step_ns(0.001), 1_000_000);
+    }
+
+    #[test]
+    fn every_twist_period_gets_its_twist() {
+        // 200 Hz base controller: one twist per 5 ms step, 200 in a simulated second.
+        let mut config = Config::default();
+        config.sim.twist_period = 0.005;
+        let mut sim = Simulator::from_config(&config).unwrap();
+        let step = step_ns(config.sim.twist_period);
+        let due = (0..200)
+            .filter(|_| sim.step(step, Twist::default()).twist_due)
+            .count();
+        assert_eq!(due, 200);
     }
 }
