@@ -54,9 +54,16 @@ fn decode(frames: &[EmittedFrame]) -> (Vec<RangeFrame>, Decoder) {
     (out, decoder)
 }
 
+/// The default configuration with the firmware's clock in step with the host's.
+fn in_step() -> Config {
+    let mut config = Config::default();
+    config.sim.clock_error_ppm = 0.0;
+    config
+}
+
 #[test]
 fn two_groups_alternate_every_49_ms_and_decode() {
-    let config = Config::default();
+    let config = in_step();
     let (_, frames) = run(&config, 2000, Twist::default());
     let (decoded, decoder) = decode(&frames);
     assert_eq!(decoded.len(), frames.len());
@@ -217,4 +224,41 @@ fn the_twist_is_published_every_twist_period() {
         (sample.vx_mps, sample.wz_radps, sample.stamp_ns),
         (0.2, 0.1, 101 * MS)
     );
+}
+
+#[test]
+fn a_slow_arduino_clock_stretches_the_frames_on_the_host_but_not_its_stamps() {
+    // 1000 ppm slow: every 49 ms of the firmware lasts 49.049 ms on the host.
+    let mut config = in_step();
+    config.sim.clock_error_ppm = 1000.0;
+    let (_, frames) = run(&config, 2000, Twist::default());
+    let (decoded, _) = decode(&frames);
+    let line_ns = 30 * 86_805;
+    for (k, (f, d)) in frames.iter().zip(&decoded).enumerate() {
+        let k = k as u64;
+        // Its own stamp says 49 ms per group (at its 4 µs resolution) ...
+        assert_eq!(u64::from(d.stamp_us), 49_000 * k, "frame {k}");
+        // ... the host sees each group 49 µs later than the one before.
+        assert_eq!(f.trigger_ns, 49_049_000 * k, "frame {k}");
+        let sent = 49 * MS * (k + 1) + line_ns;
+        assert_eq!(f.at_ns, (sent as f64 * 1.001).round() as u64, "frame {k}");
+    }
+}
+
+#[test]
+fn with_the_default_clock_error_frames_arrive_at_every_phase_of_the_tick() {
+    // What the daemon's 1 ms tick sees: with the clocks in step every frame arrives at
+    // the same instant of a tick, so each waits the same part of it; with the default
+    // 100 ppm the phase sweeps the whole tick within 20 s, as with a real board.
+    let phases = |config: &Config| {
+        let (_, frames) = run(config, 20_000, Twist::default());
+        let mut buckets = std::collections::BTreeSet::new();
+        for f in &frames {
+            buckets.insert((f.at_ns % MS) / (MS / 10));
+        }
+        buckets.len()
+    };
+    assert!(Config::default().sim.clock_error_ppm > 0.0);
+    assert_eq!(phases(&Config::default()), 10);
+    assert_eq!(phases(&in_step()), 1);
 }

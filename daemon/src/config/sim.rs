@@ -34,6 +34,11 @@ pub struct SimConfig {
     pub pattern: Option<BeamPattern>,
     /// One firing group's cycle (s): the MB1000 takes 49 ms per reading.
     pub group_period: f64,
+    /// How far the Arduino's oscillator is off the host's clock (parts per million;
+    /// positive: slow, so its 49 ms last longer on the host). Real boards are never in
+    /// step with the host, so the frames' phase against the haptic tick drifts; 0
+    /// locks it, and then every frame waits the same part of a tick.
+    pub clock_error_ppm: f64,
     /// How often the simulated base controller publishes its twist (s).
     pub twist_period: f64,
     /// The virtual operator's cruise speed (m/s), unless the scenario sets its own.
@@ -62,6 +67,7 @@ impl Default for SimConfig {
             rays: 9,
             pattern: None,
             group_period: 0.049,
+            clock_error_ppm: 100.0,
             twist_period: 0.02,
             speed: 0.5,
             operator_gain: 0.2,
@@ -89,6 +95,11 @@ impl SimConfig {
             );
         }
         v.within(format!("{key}.group_period"), self.group_period, 0.01..=1.0);
+        v.within(
+            format!("{key}.clock_error_ppm"),
+            self.clock_error_ppm,
+            -10_000.0..=10_000.0,
+        );
         v.within(
             format!("{key}.twist_period"),
             self.twist_period,
@@ -136,6 +147,7 @@ mod tests {
             dropout: 1.5,
             rays: 0,
             group_period: f64::NAN,
+            clock_error_ppm: 20_000.0,
             twist_period: 0.0,
             speed: 0.0,
             operator_gain: -1.0,
@@ -150,6 +162,7 @@ mod tests {
             "dropout",
             "rays",
             "group_period",
+            "clock_error_ppm",
             "twist_period",
             "speed",
             "operator_gain",

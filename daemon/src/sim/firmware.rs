@@ -4,6 +4,10 @@
 //! reaches the host after its bytes have crossed the serial line. Frames are encoded
 //! with the real codec ([`encode_range_frame`]); `seq` counts up from 0 and `stamp_us`
 //! is the trigger time, at the AVR's 4 µs resolution.
+//!
+//! The firmware keeps its own time, as the Arduino's oscillator does: its periods and
+//! stamps are its own, and the host sees them stretched by the clock error
+//! ([`Firmware::with_clock_error_ppm`]), so the frames drift against the host's tick.
 
 use super::sensors::Echo;
 use ipc_types::wire::{GroupCount, MAX_FRAME_LEN, RangeFrame, encode_range_frame};
@@ -41,7 +45,12 @@ pub struct Firmware {
     requested: Option<GroupCount>,
     period_ns: u64,
     ns_per_byte: u64,
+    /// Host ns per firmware ns: 1 + clock error.
+    clock_scale: f64,
     seq: u16,
+    /// The next trigger on the firmware's own clock.
+    next_trigger_own_ns: u64,
+    /// The same instant on the host's clock.
     next_trigger_ns: u64,
     next_group: u8,
     queue: [Option<EmittedFrame>; QUEUE],
@@ -62,19 +71,44 @@ pub enum FirmwareError {
 
 impl Firmware {
     /// A firmware running `groups` groups of `period_ns` each, sending at `baud`
-    /// (8N1), with its first trigger at time 0.
+    /// (8N1), with its first trigger at time 0 and a clock in step with the host's.
     pub fn new(groups: GroupCount, period_ns: u64, baud: u32) -> Self {
         Self {
             groups,
             requested: None,
             period_ns: period_ns.max(1),
             ns_per_byte: BITS_PER_BYTE * 1_000_000_000 / u64::from(baud.max(1)),
+            clock_scale: 1.0,
             seq: 0,
+            next_trigger_own_ns: 0,
             next_trigger_ns: 0,
             next_group: 0,
             queue: [None; QUEUE],
             last_emit_ns: 0,
             overruns: 0,
+        }
+    }
+
+    /// The same firmware with its oscillator `ppm` parts per million off the host's
+    /// clock (positive: slow). Its periods, stamps and baud rate are its own; on the
+    /// host each lasts `1 + ppm·10⁻⁶` times as long. A value that is not finite or not
+    /// above −10⁶ keeps the clocks in step.
+    pub fn with_clock_error_ppm(mut self, ppm: f64) -> Self {
+        let scale = 1.0 + ppm * 1e-6;
+        self.clock_scale = if scale.is_finite() && scale > 0.0 {
+            scale
+        } else {
+            1.0
+        };
+        self
+    }
+
+    /// The host time of an instant of the firmware's clock (ns).
+    fn host_ns(&self, own_ns: u64) -> u64 {
+        if self.clock_scale == 1.0 {
+            own_ns
+        } else {
+            (own_ns as f64 * self.clock_scale).round() as u64
         }
     }
 
@@ -94,7 +128,7 @@ impl Firmware {
         id.wrapping_sub(1) % self.groups.get()
     }
 
-    /// One group's cycle (ns).
+    /// One group's cycle on the firmware's own clock (ns).
     pub fn period_ns(&self) -> u64 {
         self.period_ns
     }
@@ -125,6 +159,7 @@ impl Firmware {
         mut fire: impl FnMut(u8) -> Option<Echo>,
     ) -> Result<(), FirmwareError> {
         let now = self.next_trigger_ns;
+        let own = self.next_trigger_own_ns;
         if self.next_group == 0
             && let Some(g) = self.requested.take()
         {
@@ -136,8 +171,9 @@ impl Firmware {
         // the line dropped, and the next group still fires on time.
         self.seq = seq.wrapping_add(1);
         self.next_group = (group + 1) % self.groups.get();
-        self.next_trigger_ns = now + self.period_ns;
-        let mut frame = RangeFrame::new(seq, (now / 1000) as u32 & !3, group, self.groups);
+        self.next_trigger_own_ns = own + self.period_ns;
+        self.next_trigger_ns = self.host_ns(self.next_trigger_own_ns);
+        let mut frame = RangeFrame::new(seq, (own / 1000) as u32 & !3, group, self.groups);
         for id in 1..=ipc_types::wire::SENSOR_COUNT as u8 {
             if self.group_of(id) != group {
                 continue;
@@ -148,7 +184,9 @@ impl Firmware {
         }
         let mut bytes = [0u8; MAX_FRAME_LEN];
         let len = encode_range_frame(&frame, &mut bytes)?;
-        let at = (now + self.period_ns + len as u64 * self.ns_per_byte).max(self.last_emit_ns);
+        // Sent at the end of the window; the line runs at the firmware's baud rate.
+        let sent_own = self.next_trigger_own_ns + len as u64 * self.ns_per_byte;
+        let at = self.host_ns(sent_own).max(self.last_emit_ns);
         self.last_emit_ns = at;
         let emitted = EmittedFrame {
             at_ns: at,

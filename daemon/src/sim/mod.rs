@@ -158,7 +158,8 @@ impl Simulator {
                 groups,
                 secs_to_ns(config.sim.group_period),
                 config.serial.baud,
-            ),
+            )
+            .with_clock_error_ppm(config.sim.clock_error_ppm),
             platform,
             pose,
             time_ns: 0,
