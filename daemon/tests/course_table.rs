@@ -70,6 +70,16 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
         })
         .collect();
     assert!(stopped.is_empty(), "phantom stop: {}", brief(&stopped));
+    // The README shows this very table (`hapticd course --summary`), so it cannot
+    // fall behind the code.
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+        .expect("the README");
+    let table = hapticd::course::summary(&rows);
+    assert!(
+        readme.contains(table.trim_end()),
+        "README.md's course table is not what the code gives; regenerate it with \
+         `cargo run -p hapticd --release -- course --summary`:\n{table}"
+    );
     // The trim is what finishes the corridor: without it the linear spring stops
     // in front of the phantom of the side wall.
     assert!(
