@@ -191,9 +191,10 @@ mod tests {
         config.sim.twist_period = 0.005;
         let mut sim = Simulator::from_config(&config).unwrap();
         let step = step_ns(config.sim.twist_period);
-        let due = (0..200)
-            .filter(|_| sim.step(step, Twist::default()).twist_due)
-            .count();
+        let mut due = 0;
+        while sim.time_ns() < 1_000_000_000 {
+            due += usize::from(sim.step(step, Twist::default()).twist_due);
+        }
         assert_eq!(due, 200);
     }
 }

@@ -50,8 +50,6 @@ pub struct Firmware {
     seq: u16,
     /// The next trigger on the firmware's own clock.
     next_trigger_own_ns: u64,
-    /// The same instant on the host's clock.
-    next_trigger_ns: u64,
     next_group: u8,
     queue: [Option<EmittedFrame>; QUEUE],
     last_emit_ns: u64,
@@ -81,7 +79,6 @@ impl Firmware {
             clock_scale: 1.0,
             seq: 0,
             next_trigger_own_ns: 0,
-            next_trigger_ns: 0,
             next_group: 0,
             queue: [None; QUEUE],
             last_emit_ns: 0,
@@ -110,6 +107,11 @@ impl Firmware {
         } else {
             (own_ns as f64 * self.clock_scale).round() as u64
         }
+    }
+
+    /// The next trigger on the host's clock (ns).
+    fn next_trigger_ns(&self) -> u64 {
+        self.host_ns(self.next_trigger_own_ns)
     }
 
     /// The group count in force.
@@ -144,12 +146,12 @@ impl Firmware {
             .iter()
             .flatten()
             .map(|f| f.at_ns)
-            .fold(self.next_trigger_ns, u64::min)
+            .fold(self.next_trigger_ns(), u64::min)
     }
 
     /// Whether a group is due to fire at `now_ns`.
     pub fn trigger_due(&self, now_ns: u64) -> bool {
-        self.next_trigger_ns <= now_ns
+        self.next_trigger_ns() <= now_ns
     }
 
     /// Fires the group that is due: `fire(id)` for each of its sensors in increasing
@@ -158,7 +160,7 @@ impl Firmware {
         &mut self,
         mut fire: impl FnMut(u8) -> Option<Echo>,
     ) -> Result<(), FirmwareError> {
-        let now = self.next_trigger_ns;
+        let now = self.next_trigger_ns();
         let own = self.next_trigger_own_ns;
         if self.next_group == 0
             && let Some(g) = self.requested.take()
@@ -172,7 +174,6 @@ impl Firmware {
         self.seq = seq.wrapping_add(1);
         self.next_group = (group + 1) % self.groups.get();
         self.next_trigger_own_ns = own + self.period_ns;
-        self.next_trigger_ns = self.host_ns(self.next_trigger_own_ns);
         let mut frame = RangeFrame::new(seq, (own / 1000) as u32 & !3, group, self.groups);
         for id in 1..=ipc_types::wire::SENSOR_COUNT as u8 {
             if self.group_of(id) != group {
