@@ -57,6 +57,7 @@ fn ten_thousand_ticks_allocate_nothing() {
         stamp_ns: 0,
         in_contact: false,
         held: false,
+        presence: 1.0,
     };
     let t0 = 1_000 * MS;
     let snapshot = |k: u64| {

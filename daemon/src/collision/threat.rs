@@ -32,6 +32,11 @@ pub struct Threat {
     /// because it is (nearly) at rest (`collision.hold_speed`); the time to collision
     /// and approach speed are still those of the real twist.
     pub held: bool,
+    /// How fully the threat is in the path, from 0 to 1: 1 well inside the horizon,
+    /// falling continuously to 0 where it leaves it, so that the force does not step
+    /// as an obstacle crosses the horizon (SPEC §8.2). The haptic loop scales the
+    /// law's force by it.
+    pub presence: f64,
 }
 
 impl Threat {
@@ -53,6 +58,7 @@ impl Threat {
             stamp_ns: obstacle.reading.stamp_ns,
             in_contact: a.inside || (obstacle.touching && a.path_length_m? <= 0.01),
             held: false,
+            presence: 1.0,
         })
     }
 }

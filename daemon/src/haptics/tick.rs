@@ -251,6 +251,7 @@ mod tests {
             stamp_ns,
             in_contact: false,
             held: false,
+            presence: 1.0,
         }
     }
 
