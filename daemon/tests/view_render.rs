@@ -4,6 +4,7 @@
 use hapticd::config::Config;
 use hapticd::view::{self, ViewModel, ViewState, draw};
 use ipc_types::force::{ForceSample, LawId, flags};
+use ipc_types::map::MapSample;
 use ipc_types::obstacles::{Obstacle, ObstacleSet};
 use ipc_types::stats::{LoopStats, Percentiles, RT_FIFO, RT_MLOCK};
 use ipc_types::twist::TwistSample;
@@ -106,6 +107,7 @@ fn state() -> ViewState {
             vy_mps: 0.0,
             wz_radps: 0.2,
         }),
+        map: None,
         now_ns: NOW_NS,
         message: None,
     }
@@ -261,6 +263,66 @@ fn a_thesis_model_view_draws_its_area() {
     assert!(all.contains("model thesis"), "{all}");
     assert!(
         braille_cells(&buffer, view::draw::PATH_COLOR) >= 10,
+        "{all}"
+    );
+}
+
+/// A map 2 m square at 5 cm around the platform, turned a quarter turn in the odometry
+/// frame: a wall of occupied cells 1 m ahead of it, free cells between, unknown beyond.
+fn map_ahead() -> MapSample {
+    let mut m = MapSample {
+        seq: 1,
+        stamp_ns: NOW_NS - 50_000_000,
+        cols: 40,
+        rows: 40,
+        resolution_m: 0.05,
+        origin_x_m: 9.0,
+        origin_y_m: -1.0,
+        pose_x_m: 10.0,
+        pose_y_m: 0.0,
+        pose_heading_rad: std::f32::consts::FRAC_PI_2,
+        occupied_threshold: 65,
+        ..MapSample::default()
+    };
+    // The platform faces +y of the odometry frame: ahead is row 20 upwards.
+    for col in 10..30 {
+        for row in 26..40 {
+            m.cells[row * 40 + col] = 0;
+        }
+        m.cells[39 * 40 + col] = 100;
+    }
+    m
+}
+
+#[test]
+fn the_view_draws_the_evidence_map() {
+    let model = ViewModel::from_config(&Config::default());
+    let mut s = state();
+    let before = render(&s, &model);
+    assert_eq!(braille_cells(&before, view::draw::OCCUPIED_COLOR), 0);
+    let map = map_ahead();
+    // Occupied cells lie 0.975 m ahead, across the path; free ones between; none behind.
+    let (occupied, free) = view::draw::map_points(&map, 5.0);
+    assert_eq!(occupied.len(), 20);
+    assert!(
+        occupied.iter().all(|&(_, up)| (up - 0.975).abs() < 1e-4),
+        "{occupied:?}"
+    );
+    assert_eq!(free.len(), 20 * 13);
+    assert!(
+        free.iter().all(|&(_, up)| up > 0.0 && up < 0.975),
+        "{free:?}"
+    );
+    s.map = Some(Box::new(map));
+    let buffer = render(&s, &model);
+    let all = lines(&buffer).join("\n");
+    assert!(all.contains("occupied"), "{all}");
+    assert!(
+        braille_cells(&buffer, view::draw::OCCUPIED_COLOR) >= 5,
+        "{all}"
+    );
+    assert!(
+        braille_cells(&buffer, view::draw::FREE_COLOR) >= 10,
         "{all}"
     );
 }

@@ -3,7 +3,7 @@
 //! This crate is a leaf: it depends on no other crate of the workspace, so the author
 //! of a haptic-device driver links only this. It holds:
 //! - the `#[repr(C)]` shared-memory payloads of the iceoryx2 services ([`force`],
-//!   [`obstacles`], [`stats`], [`twist`]) and their names ([`services`]);
+//!   [`obstacles`], [`map`], [`stats`], [`twist`]) and their names ([`services`]);
 //! - the serial wire codec of the sensor ring's firmware ([`wire`]).
 //!
 //! It does no I/O.
@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod force;
+pub mod map;
 pub mod obstacles;
 pub mod services;
 pub mod stats;

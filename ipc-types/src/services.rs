@@ -7,6 +7,8 @@
 pub const FORCE: &str = "force";
 /// Every obstacle, at frame rate.
 pub const OBSTACLES: &str = "obstacles";
+/// The evidence map, a few times a second.
+pub const MAP: &str = "map";
 /// Loop statistics, once per report interval.
 pub const STATS: &str = "stats";
 /// The base controller's twist. An event service of the same name carries the
@@ -53,6 +55,15 @@ pub const FORCE_QOS: Qos = Qos {
 pub const OBSTACLES_QOS: Qos = Qos {
     history: 1,
     buffer: 4,
+    publishers: 1,
+    subscribers: 8,
+    nodes: 16,
+};
+/// `map`: history 1, so a viewer that starts late draws the newest map at once; a
+/// buffer of 2, since only the newest map matters.
+pub const MAP_QOS: Qos = Qos {
+    history: 1,
+    buffer: 2,
     publishers: 1,
     subscribers: 8,
     nodes: 16,

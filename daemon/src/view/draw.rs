@@ -12,6 +12,7 @@ use crate::collision::exact::{ExactModel, Motion};
 use crate::platform::Footprint;
 use crate::plot::swept;
 use ipc_types::force::{ForceSample, LawId, flags};
+use ipc_types::map::{MapSample, UNKNOWN};
 use ipc_types::obstacles::Obstacle;
 use ipc_types::stats::{HISTOGRAM_NAMES, LoopStats, RT_FIFO, RT_MLOCK, RT_PINNED};
 use nalgebra::Point2;
@@ -20,7 +21,7 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::canvas::{Canvas, Circle, Context, Line as Segment};
+use ratatui::widgets::canvas::{Canvas, Circle, Context, Line as Segment, Points};
 use ratatui::widgets::{Block, Gauge, Paragraph};
 
 /// Colour of the footprint outline.
@@ -37,6 +38,10 @@ pub const CLEAR_COLOR: Color = Color::Green;
 pub const THREAT_COLOR: Color = Color::Magenta;
 /// Colour of the swept path.
 pub const PATH_COLOR: Color = Color::LightBlue;
+/// Colour of the evidence map's occupied cells.
+pub const OCCUPIED_COLOR: Color = Color::Yellow;
+/// Colour of the evidence map's free cells; unknown cells are left blank.
+pub const FREE_COLOR: Color = Color::DarkGray;
 
 /// Width of the panels to the right of the canvas (cells).
 const SIDE_WIDTH: u16 = 52;
@@ -100,6 +105,10 @@ fn draw_platform(frame: &mut Frame, area: Rect, state: &ViewState, model: &ViewM
         Span::styled("beams", Style::new().fg(BEAM_COLOR)),
         Span::raw("  "),
         Span::styled(format!("path {horizon:.0} s"), Style::new().fg(PATH_COLOR)),
+        Span::raw("  "),
+        Span::styled("▪ occupied", Style::new().fg(OCCUPIED_COLOR)),
+        Span::raw("  "),
+        Span::styled("· free", Style::new().fg(FREE_COLOR)),
         Span::raw(" "),
     ]);
     let block = Block::bordered()
@@ -124,6 +133,10 @@ fn draw_platform(frame: &mut Frame, area: Rect, state: &ViewState, model: &ViewM
         .x_bounds([-half_x, half_x])
         .y_bounds([-half_y, half_y])
         .paint(|ctx| {
+            if let Some(map) = &state.map {
+                draw_map(ctx, map, half_x.max(half_y));
+                ctx.layer();
+            }
             if let Some(t) = &state.twist {
                 draw_path(ctx, model, Twist::new(t.vx_mps, t.vy_mps, t.wz_radps), dot);
                 ctx.layer();
@@ -141,6 +154,50 @@ fn draw_platform(frame: &mut Frame, area: Rect, state: &ViewState, model: &ViewM
             draw_obstacles(ctx, state, dot);
         });
     frame.render_widget(canvas, area);
+}
+
+/// The evidence map's cells within `reach` (m) of the platform, in its base frame:
+/// occupied cells in [`OCCUPIED_COLOR`], free ones in [`FREE_COLOR`], unknown ones
+/// (no evidence either way) left blank.
+pub fn draw_map(ctx: &mut Context, map: &MapSample, reach: f64) {
+    let (occupied, free) = map_points(map, reach);
+    if !free.is_empty() {
+        ctx.draw(&Points {
+            coords: &free,
+            color: FREE_COLOR,
+        });
+    }
+    ctx.layer();
+    if !occupied.is_empty() {
+        ctx.draw(&Points {
+            coords: &occupied,
+            color: OCCUPIED_COLOR,
+        });
+    }
+}
+
+/// The canvas positions of the map's occupied and free cells within `reach` (m).
+pub fn map_points(map: &MapSample, reach: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    let (mut occupied, mut free) = (Vec::new(), Vec::new());
+    let threshold = map.occupied_threshold;
+    for row in 0..usize::from(map.rows) {
+        for col in 0..usize::from(map.cols) {
+            let Some(code) = map.cell(col, row).filter(|&c| c != UNKNOWN) else {
+                continue;
+            };
+            let (x, y) = map.cell_in_base(col, row);
+            let p = Point2::new(f64::from(x), f64::from(y));
+            if !(p.x.is_finite() && p.y.is_finite()) || p.x.abs() > reach || p.y.abs() > reach {
+                continue;
+            }
+            if code >= threshold {
+                occupied.push(to_canvas(p));
+            } else if code < 50 {
+                free.push(to_canvas(p));
+            }
+        }
+    }
+    (occupied, free)
 }
 
 /// The path over the horizon: the exact model's footprint traced along the arc (its

@@ -5,6 +5,7 @@ use crate::collision::Model;
 use crate::config::Config;
 use crate::platform::Platform;
 use ipc_types::force::ForceSample;
+use ipc_types::map::MapSample;
 use ipc_types::obstacles::{Obstacle, ObstacleSet};
 use ipc_types::stats::LoopStats;
 use ipc_types::twist::TwistSample;
@@ -25,6 +26,8 @@ pub struct ViewState {
     pub stats: Option<LoopStats>,
     /// `<prefix>/twist`: the newest twist of the base controller.
     pub twist: Option<TwistSample>,
+    /// `<prefix>/map`: the newest evidence map (boxed: it is 64 KiB).
+    pub map: Option<Box<MapSample>>,
     /// The viewer's `CLOCK_MONOTONIC` time (ns) for the samples' ages; 0 shows none.
     pub now_ns: u64,
     /// A line for the status bar, such as a receive error.
