@@ -176,8 +176,11 @@ pub fn draw_map(ctx: &mut Context, map: &MapSample, reach: f64) {
     }
 }
 
+/// Positions on the canvas (right, up; m).
+pub type CanvasPoints = Vec<(f64, f64)>;
+
 /// The canvas positions of the map's occupied and free cells within `reach` (m).
-pub fn map_points(map: &MapSample, reach: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+pub fn map_points(map: &MapSample, reach: f64) -> (CanvasPoints, CanvasPoints) {
     let (mut occupied, mut free) = (Vec::new(), Vec::new());
     let threshold = map.occupied_threshold;
     for row in 0..usize::from(map.rows) {
