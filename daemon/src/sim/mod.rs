@@ -5,6 +5,7 @@
 //! - [`sensors`]: the twelve MB1000s as cones of rays, quantised to inches;
 //! - [`firmware`]: the group timing and the real wire frames;
 //! - [`operator`]: a virtual operator that follows the course and eases off under force;
+//! - [`oracle`]: the feedback the true world calls for, to score a run against;
 //! - [`closed_loop`]: everything wired to the real decoder, perception and haptic tick,
 //!   in simulated time.
 //!
@@ -32,6 +33,7 @@
 pub mod closed_loop;
 pub mod firmware;
 pub mod operator;
+pub mod oracle;
 pub mod rng;
 pub mod scenario;
 pub mod sensors;
