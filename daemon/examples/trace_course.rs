@@ -1,4 +1,5 @@
-//! Prints a scenario's closed-loop run every half second: pose, twist, force and threat.
+//! Prints a scenario's closed-loop run every half second: pose, twist, force and threat,
+//! and the oracle's force and threat from the true world (SPEC §11.2).
 //!
 //! `cargo run -p hapticd --release --example trace_course -- doorway exact worst_case trim linear`
 use hapticd::config::{BearingMode, Config, LawKind, ModelKind};
@@ -26,7 +27,9 @@ fn main() {
         _ => LawKind::Linear,
     };
     let scenario = Scenario::builtin(&arg(0, "doorway")).expect("scenario");
-    let mut run = ClosedLoop::new(&scenario, &config).expect("loop");
+    let mut run = ClosedLoop::new(&scenario, &config)
+        .expect("loop")
+        .with_oracle(&config);
     let mut k = 0u64;
     while !run.over() {
         let s = *run.tick();
@@ -36,7 +39,7 @@ fn main() {
             let t = run.sim().twist();
             let th = run.snapshot().threat;
             println!(
-                "t {:5.1} pose ({:5.2} {:5.2} {:5.1}°) v ({:5.2} {:5.2} {:5.2}) F {:4.2} flags {:#x} threat {}",
+                "t {:5.1} pose ({:5.2} {:5.2} {:5.1}°) v ({:5.2} {:5.2} {:5.2}) F {:4.2} flags {:#x} threat {} | oracle F {:4.2} {}",
                 k as f64 / 1000.0,
                 p.translation.x,
                 p.translation.y,
@@ -49,6 +52,11 @@ fn main() {
                 th.map_or("-".into(), |t| format!(
                     "s{} x {:.3} pt ({:.3} {:.3}) held {}",
                     t.sensor, t.path_length_m, t.point.x, t.point.y, t.held
+                )),
+                run.verdict().force_n,
+                run.verdict().threat.map_or("-".into(), |t| format!(
+                    "x {:.3} ttc {:.2} at ({:.3} {:.3}) held {}",
+                    t.path_length_m, t.ttc_s, t.contact.x, t.contact.y, t.held
                 )),
             );
         }

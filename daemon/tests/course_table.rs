@@ -5,10 +5,13 @@
 //! make it so is turned off in turn, to show it is needed: the hold (walls and the box
 //! are crept into), the trim's memory (the doorway stops) and the matched trim cone
 //! (the corridor stops).
+//!
+//! The course of the shipped configuration is run once per test binary and shared.
 
 use hapticd::config::{BearingMode, Config, ModelKind, TrimCone};
 use hapticd::course::{Row, run_all};
 use hapticd::sim::scenario::Scenario;
+use std::sync::OnceLock;
 
 fn scenarios(names: &[&str]) -> Vec<Scenario> {
     names
@@ -26,8 +29,14 @@ fn all() -> Vec<Scenario> {
         .collect()
 }
 
+/// Every scenario's course with the shipped configuration, run once.
+fn course() -> &'static [Row] {
+    static ROWS: OnceLock<Vec<Row>> = OnceLock::new();
+    ROWS.get_or_init(|| run_all(&Config::default(), &all(), 2).unwrap())
+}
+
 fn exact_worst_case(r: &Row) -> bool {
-    r.model == ModelKind::Exact && r.bearing == BearingMode::WorstCase
+    !r.shipped && r.model == ModelKind::Exact && r.bearing == BearingMode::WorstCase
 }
 
 fn brief(rows: &[&Row]) -> String {
@@ -43,8 +52,55 @@ fn brief(rows: &[&Row]) -> String {
 }
 
 #[test]
+fn the_readme_shows_the_course_summary_as_it_is() {
+    // The README shows this very summary (`hapticd course --summary`), so it cannot
+    // fall behind the code.
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+        .expect("the README");
+    let table = hapticd::course::summary(course());
+    assert!(
+        readme.contains(table.trim_end()),
+        "README.md's course table is not what the code gives; regenerate it with \
+         `cargo run -p hapticd --release -- course --summary`:\n{table}"
+    );
+}
+
+#[test]
+fn every_run_is_scored_and_has_its_free_time() {
+    let rows = course();
+    // Seven setups (the shipped one and six references) × four laws per scenario.
+    assert_eq!(rows.len(), all().len() * 7 * 4);
+    for r in rows {
+        assert!(r.score.ticks > 0, "{}", brief(&[r]));
+        // Every built-in course can be driven in the emptied world.
+        assert!(r.free_time_s.is_some_and(|t| t > 0.0), "{}", brief(&[r]));
+        assert_eq!(r.free_time_ratio.is_some(), r.finished, "{}", brief(&[r]));
+        // A silent oracle is a run without approaches.
+        assert_eq!(r.score.oracle_silent, r.score.approaches == 0);
+    }
+    // A wall ahead is an approach; walls do not vanish from the truth.
+    assert!(
+        rows.iter()
+            .filter(|r| r.scenario == "wall_head_on")
+            .all(|r| !r.clear_course && r.score.oracle_mean_force_n > 0.0)
+    );
+    // Straight down the corridor's middle nothing is in the path; turning in place
+    // beside the box, its rear corner sweeps the box.
+    assert!(
+        rows.iter()
+            .filter(|r| r.scenario == "corridor")
+            .all(|r| r.clear_course)
+    );
+    assert!(
+        rows.iter()
+            .filter(|r| r.scenario == "spin_beside_box")
+            .all(|r| !r.clear_course)
+    );
+}
+
+#[test]
 fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
-    let rows = run_all(&Config::default(), &all(), 2).unwrap();
+    let rows = course();
     let hits: Vec<&Row> = rows
         .iter()
         .filter(|r| exact_worst_case(r) && r.collided)
@@ -70,16 +126,6 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
         })
         .collect();
     assert!(stopped.is_empty(), "phantom stop: {}", brief(&stopped));
-    // The README shows this very table (`hapticd course --summary`), so it cannot
-    // fall behind the code.
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
-        .expect("the README");
-    let table = hapticd::course::summary(&rows);
-    assert!(
-        readme.contains(table.trim_end()),
-        "README.md's course table is not what the code gives; regenerate it with \
-         `cargo run -p hapticd --release -- course --summary`:\n{table}"
-    );
     // The trim is what finishes the corridor: without it the linear spring stops
     // in front of the phantom of the side wall.
     assert!(

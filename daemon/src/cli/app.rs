@@ -105,20 +105,25 @@ enum Command {
         #[command(subcommand)]
         what: PlotWhat,
     },
-    /// Drive every scenario headless, faster than real time, for each collision model,
-    /// bearing and law, and print whether the feedback prevented the collision.
+    /// Drive every scenario headless, faster than real time, with the configuration as
+    /// it is and each reference collision model and bearing, under every law; print
+    /// whether the feedback prevented the collision and each run's score against the
+    /// true world (phantom and missed time, onsets, power above 5 Hz, mean force, time
+    /// against the emptied world).
     Course {
-        /// Base configuration (platform, laws, [sim]); model, bearing, trim and law vary.
+        /// The configuration (platform, laws, [sim]; its own collision stage is the
+        /// "shipped" setup); model, bearing, trim and law vary.
         #[arg(long)]
         config: Option<PathBuf>,
         /// Only these scenarios (default: every built-in one).
         #[arg(long = "scenario")]
         scenarios: Vec<String>,
-        /// Print JSON instead of a table.
+        /// Print JSON instead of a table: every column of every run.
         #[arg(long)]
         json: bool,
-        /// Print one line per scenario (collisions and finished runs out of the four
-        /// laws, per model and bearing) instead of one per run.
+        /// Print the summary instead of one line per run: collisions and finished runs
+        /// per scenario and setup, the shipped configuration's scores and goals, and
+        /// the worst scores of each reference setup.
         #[arg(long)]
         summary: bool,
         /// Worker threads (default: the machine's cores).

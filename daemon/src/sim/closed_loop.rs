@@ -5,6 +5,10 @@
 //! repeatable, and it answers the thesis's question for a scenario: is the collision
 //! prevented?
 //!
+//! With [`ClosedLoop::with_oracle`] every tick also asks the [`Oracle`] what the force
+//! should have been, from the true world, pose and twist after the step, so the sample
+//! and the verdict of one tick describe the same instant.
+//!
 //! Simulated time starts at 0; the pipeline sees it shifted by [`EPOCH_NS`], because
 //! the haptic loop takes a stamp of 0 to mean "never".
 //!
@@ -18,6 +22,7 @@
 //! ```
 
 use super::operator::Operator;
+use super::oracle::{Oracle, Verdict};
 use super::scenario::Scenario;
 use super::{SimError, Simulator};
 use crate::config::Config;
@@ -75,6 +80,8 @@ pub struct ClosedLoop {
     sample: ForceSample,
     period_ns: u64,
     feedback: bool,
+    oracle: Option<Oracle>,
+    verdict: Verdict,
     peak_force_n: f64,
     threat_ticks: u64,
     frames: u64,
@@ -98,6 +105,8 @@ impl ClosedLoop {
             sample: ForceSample::default(),
             period_ns: config.rt.period_ns().max(1),
             feedback: true,
+            oracle: None,
+            verdict: Verdict::default(),
             peak_force_n: 0.0,
             threat_ticks: 0,
             frames: 0,
@@ -108,6 +117,13 @@ impl ClosedLoop {
     /// what happens without haptic feedback.
     pub fn without_feedback(mut self) -> Self {
         self.feedback = false;
+        self
+    }
+
+    /// The same loop with the oracle judging every tick (under the same configuration's
+    /// hold, law and saturation): [`Self::verdict`].
+    pub fn with_oracle(mut self, config: &Config) -> Self {
+        self.oracle = Some(Oracle::new(config));
         self
     }
 
@@ -151,6 +167,9 @@ impl ClosedLoop {
         }
         let dt = step.advanced_ns as f64 * 1e-9;
         self.tick.tick(now, dt, &self.snapshot, &mut self.sample);
+        if let Some(oracle) = &mut self.oracle {
+            self.verdict = oracle.judge(self.sim.world(), &self.sim.pose(), &self.sim.twist());
+        }
         self.peak_force_n = self.peak_force_n.max(f64::from(self.sample.magnitude_n));
         self.threat_ticks += u64::from(self.snapshot.threat.is_some());
         &self.sample
@@ -211,6 +230,12 @@ impl ClosedLoop {
     /// What the haptic loop was last handed.
     pub fn snapshot(&self) -> &Snapshot {
         &self.snapshot
+    }
+
+    /// The oracle's verdict on the last tick; no threat and no force without
+    /// [`Self::with_oracle`].
+    pub fn verdict(&self) -> &Verdict {
+        &self.verdict
     }
 
     /// The newest force sample.

@@ -6,6 +6,7 @@
 //! - [`firmware`]: the group timing and the real wire frames;
 //! - [`operator`]: a virtual operator that follows the course and eases off under force;
 //! - [`oracle`]: the feedback the true world calls for, to score a run against;
+//! - [`score`]: a run's force against the oracle's, tick by tick;
 //! - [`closed_loop`]: everything wired to the real decoder, perception and haptic tick,
 //!   in simulated time.
 //!
@@ -36,6 +37,7 @@ pub mod operator;
 pub mod oracle;
 pub mod rng;
 pub mod scenario;
+pub mod score;
 pub mod sensors;
 pub mod world;
 
