@@ -71,8 +71,8 @@ fn the_corridor_and_the_doorway_leave_realistic_margins() {
             .shapes()
             .iter()
             .filter_map(|sh| match sh {
-                Shape::Segment { a, b } => Some((*a, *b)),
-                Shape::Box { pose, half } => {
+                Shape::Segment { a, b, .. } => Some((*a, *b)),
+                Shape::Box { pose, half, .. } => {
                     // Thick walls: the face-to-face gap is what counts.
                     let c = pose.translation.vector;
                     Some((

@@ -122,18 +122,18 @@ fn overlap_and_clearance_of_the_footprint() {
 /// The distance from a world point to a shape, worked out independently (0 inside).
 fn distance_to(shape: &Shape, p: Point2<f64>) -> f64 {
     match *shape {
-        Shape::Segment { a, b } => {
+        Shape::Segment { a, b, .. } => {
             let e = b - a;
             let t = ((p - a).dot(&e) / e.norm_squared()).clamp(0.0, 1.0);
             (p - (a + e * t)).norm()
         }
-        Shape::Box { pose, half } => {
+        Shape::Box { pose, half, .. } => {
             let q = pose.inverse_transform_point(&p);
             (q.x.abs() - half.x)
                 .max(0.0)
                 .hypot((q.y.abs() - half.y).max(0.0))
         }
-        Shape::Post { centre, radius } => ((p - centre).norm() - radius).max(0.0),
+        Shape::Post { centre, radius, .. } => ((p - centre).norm() - radius).max(0.0),
     }
 }
 

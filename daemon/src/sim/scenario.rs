@@ -12,9 +12,10 @@
 //! # speed = 0.4                # the operator's cruise speed (m/s); default sim.speed
 //! start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
 //! goal = { at = [2.0, 0.0], radius = 0.3 }   # default: the last waypoint, 0.3 m
+//! surface = "smooth"          # every item's surface unless it sets its own; default smooth
 //! walls = [{ from = [3.0, -2.0], to = [3.0, 2.0] }]          # optional thickness (m)
 //! boxes = [{ centre = [1.5, 1.5], size = [0.5, 0.5], heading_deg = 0.0 }]
-//! posts = [{ centre = [1.0, -1.0], radius = 0.05 }]
+//! posts = [{ centre = [1.0, -1.0], radius = 0.05, surface = "rough" }]
 //! course = [
 //!     { drive = [2.0, 0.0] },                  # forward to a waypoint
 //!     { reverse = [1.0, 0.0] },                # backwards to a waypoint
@@ -23,9 +24,16 @@
 //! ]
 //! ```
 //!
+//! Every wall, box and post may set `surface = "smooth" | "rough"` (SPEC §11.1); one
+//! that does not takes the scenario's `surface`. A file without `surface` is
+//! `smooth`: at the MB1000's 8 mm wavelength painted walls, doors and furniture are
+//! acoustic mirrors (see [`Surface`]), and the specular case is the one that hides
+//! obstacles, so it is the one to be tested against. [`Scenario::with_surface`] gives
+//! the same scenario with the other default, so the course runs each one both ways.
+//!
 //! Unknown keys are refused, and every error names its key.
 
-use super::world::{Shape, World};
+use super::world::{Shape, Surface, World};
 use crate::collision::Twist;
 use crate::config::SimConfig;
 use nalgebra::{Isometry2, Point2, Vector2};
@@ -119,8 +127,12 @@ pub struct Scenario {
     pub goal: Goal,
     /// The operator's course, in order.
     pub course: Vec<Leg>,
-    /// The obstacles.
+    /// The obstacles, each with its surface.
     pub world: World,
+    /// The default surface: what items that do not set their own have.
+    surface: Surface,
+    /// Per shape of `world`, in order: the surface the item set itself, if it did.
+    own_surfaces: Vec<Option<Surface>>,
 }
 
 // ----- the file format ---------------------------------------------------------
@@ -137,6 +149,8 @@ struct File {
     #[serde(default)]
     speed: Option<f64>,
     start: StartSpec,
+    #[serde(default)]
+    surface: Option<Surface>,
     #[serde(default)]
     goal: Option<GoalSpec>,
     #[serde(default)]
@@ -175,6 +189,8 @@ struct WallSpec {
     to: Xy,
     #[serde(default)]
     thickness: f64,
+    #[serde(default)]
+    surface: Option<Surface>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -184,6 +200,8 @@ struct BoxSpec {
     size: Xy,
     #[serde(default)]
     heading_deg: f64,
+    #[serde(default)]
+    surface: Option<Surface>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -191,6 +209,8 @@ struct BoxSpec {
 struct PostSpec {
     centre: Xy,
     radius: f64,
+    #[serde(default)]
+    surface: Option<Surface>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -251,7 +271,9 @@ impl File {
             "start",
             &[self.start.x, self.start.y, self.start.heading_deg],
         );
+        let surface = self.surface.unwrap_or_default();
         let mut shapes = Vec::new();
+        let mut own_surfaces = Vec::new();
         for (i, w) in self.walls.iter().enumerate() {
             let k = format!("walls[{i}]");
             c.finite(format!("{k}.from"), &w.from);
@@ -265,28 +287,37 @@ impl File {
                     format!("must be finite and >= 0 (got {})", w.thickness),
                 );
             }
-            shapes.push(if w.thickness > 0.0 {
+            let shape = if w.thickness > 0.0 {
                 Shape::thick_wall(point(w.from), point(w.to), w.thickness)
             } else {
                 Shape::segment(point(w.from), point(w.to))
-            });
+            };
+            shapes.push(shape.with_surface(w.surface.unwrap_or(surface)));
+            own_surfaces.push(w.surface);
         }
         for (i, b) in self.boxes.iter().enumerate() {
             let k = format!("boxes[{i}]");
             c.finite(format!("{k}.centre"), &b.centre);
             c.positive(format!("{k}.size"), b.size[0].min(b.size[1]));
             c.finite(format!("{k}.heading_deg"), &[b.heading_deg]);
-            shapes.push(Shape::boxed(
-                point(b.centre),
-                Vector2::new(b.size[0], b.size[1]),
-                b.heading_deg.to_radians(),
-            ));
+            shapes.push(
+                Shape::boxed(
+                    point(b.centre),
+                    Vector2::new(b.size[0], b.size[1]),
+                    b.heading_deg.to_radians(),
+                )
+                .with_surface(b.surface.unwrap_or(surface)),
+            );
+            own_surfaces.push(b.surface);
         }
         for (i, p) in self.posts.iter().enumerate() {
             let k = format!("posts[{i}]");
             c.finite(format!("{k}.centre"), &p.centre);
             c.positive(format!("{k}.radius"), p.radius);
-            shapes.push(Shape::post(point(p.centre), p.radius));
+            shapes.push(
+                Shape::post(point(p.centre), p.radius).with_surface(p.surface.unwrap_or(surface)),
+            );
+            own_surfaces.push(p.surface);
         }
         if self.course.is_empty() {
             c.fail("course", "must have at least one leg");
@@ -382,6 +413,8 @@ impl File {
             goal,
             course,
             world: World::new(shapes),
+            surface,
+            own_surfaces,
         })
     }
 }
@@ -407,7 +440,9 @@ fn key_of(path: &serde_path_to_error::Path) -> String {
 
 impl Scenario {
     /// A scenario made in code: the goal is the last waypoint (or the start), within
-    /// [`DEFAULT_GOAL_RADIUS`], and the operator cruises at `sim.speed`.
+    /// [`DEFAULT_GOAL_RADIUS`], and the operator cruises at `sim.speed`. The default
+    /// surface is [`Surface::Smooth`]; every shape keeps the surface it carries, as
+    /// its own (so [`Scenario::with_surface`] leaves it).
     pub fn from_parts(
         name: &str,
         start: Isometry2<f64>,
@@ -435,7 +470,32 @@ impl Scenario {
                 turned_rad: 0.0,
             },
             course,
+            own_surfaces: world.shapes().iter().map(|s| Some(s.surface())).collect(),
             world,
+            surface: Surface::default(),
+        }
+    }
+
+    /// The default surface: the one of every item that does not set its own.
+    pub fn surface(&self) -> Surface {
+        self.surface
+    }
+
+    /// A copy whose default surface is `s`: every item that did not set its own
+    /// surface now has `s`; those that did keep theirs. The course runs each scenario
+    /// both ways with it (SPEC §11.1).
+    pub fn with_surface(&self, s: Surface) -> Scenario {
+        let shapes = self
+            .world
+            .shapes()
+            .iter()
+            .zip(&self.own_surfaces)
+            .map(|(shape, own)| shape.with_surface(own.unwrap_or(s)))
+            .collect();
+        Scenario {
+            world: World::new(shapes),
+            surface: s,
+            ..self.clone()
         }
     }
 
@@ -558,5 +618,45 @@ mod tests {
         assert_eq!(key(&post), "posts[0].radius");
         let twist = MINIMAL.replace("{ drive = [1.0, 0.0] }", "{ twist = [0.1, 0.0, 0.0] }");
         assert_eq!(key(&twist), "course[0].seconds");
+        let surface = format!("{MINIMAL}surface = \"glass\"\n");
+        assert_eq!(key(&surface), "surface");
+        let post = format!(
+            "{MINIMAL}posts = [{{ centre = [1.0, 1.0], radius = 0.1, surface = \"wet\" }}]\n"
+        );
+        assert_eq!(key(&post), "posts[0].surface");
+    }
+
+    #[test]
+    fn items_take_the_default_surface_unless_they_set_their_own() {
+        let text = format!(
+            "{MINIMAL}walls = [{{ from = [3.0, -1.0], to = [3.0, 1.0] }}, \
+             {{ from = [4.0, -1.0], to = [4.0, 1.0], surface = \"smooth\" }}]\n\
+             boxes = [{{ centre = [2.0, 2.0], size = [0.5, 0.5], surface = \"rough\" }}]\n\
+             posts = [{{ centre = [1.0, -1.0], radius = 0.05 }}]\n"
+        );
+        let surfaces = |s: &Scenario| {
+            s.world
+                .shapes()
+                .iter()
+                .map(Shape::surface)
+                .collect::<Vec<_>>()
+        };
+        use Surface::{Rough, Smooth};
+        // No `surface` in the file: smooth.
+        let s = Scenario::from_toml_str(&text, "t").unwrap();
+        assert_eq!(s.surface(), Smooth);
+        assert_eq!(surfaces(&s), [Smooth, Smooth, Rough, Smooth]);
+        let r = s.with_surface(Rough);
+        assert_eq!(r.surface(), Rough);
+        assert_eq!(surfaces(&r), [Rough, Smooth, Rough, Rough]);
+        assert_eq!(surfaces(&r.with_surface(Smooth)), surfaces(&s));
+        // The file's default.
+        let f = Scenario::from_toml_str(&format!("surface = \"rough\"\n{text}"), "t").unwrap();
+        assert_eq!(f, r);
+        // Everything else is the same scenario.
+        assert_eq!(
+            (r.name.as_str(), r.start, &r.course),
+            ("t", s.start, &s.course)
+        );
     }
 }

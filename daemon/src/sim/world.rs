@@ -14,19 +14,59 @@
 
 use crate::platform::Footprint;
 use nalgebra::{Isometry2, Point2, UnitComplex, Vector2};
+use serde::{Deserialize, Serialize};
 
 /// Below this a ray counts as parallel to a segment (no hit).
 const PARALLEL: f64 = 1e-12;
 
-/// One obstacle.
+/// How a surface returns the MB1000's 42 kHz ping (SPEC §11.1).
+///
+/// The wavelength is 343 m/s ÷ 42 kHz ≈ 8.2 mm. A surface whose roughness is much
+/// smaller than that (painted walls, doors, furniture, metal and plastic) is an
+/// acoustic mirror: it reflects specularly (Kuc & Siegel 1987, "Physically based
+/// simulation model for acoustic sensor robot navigation", IEEE PAMI 9(6); Leonard &
+/// Durrant-Whyte 1991, "Directed Sonar Sensing for Mobile Robot Navigation", ch. 2).
+/// One whose roughness is comparable to it (brick, rough plaster, fabric, foliage,
+/// clothing) scatters a part of the ping back from wherever the beam falls on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Surface {
+    /// A mirror at 42 kHz: echoes only along the surface normal (specular). The
+    /// default, as most indoor surfaces are smooth at an 8 mm wavelength.
+    #[default]
+    Smooth,
+    /// Scatters: the nearest point in the beam echoes, weaker with the incidence
+    /// angle.
+    Rough,
+}
+
+impl Surface {
+    /// Its name in scenario files: `smooth` or `rough`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Smooth => "smooth",
+            Self::Rough => "rough",
+        }
+    }
+}
+
+impl std::fmt::Display for Surface {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One obstacle, with the surface it echoes with.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Shape {
-    /// A wall of no thickness from `a` to `b`.
+    /// A wall of no thickness from `a` to `b`; both sides reflect.
     Segment {
         /// One end (m).
         a: Point2<f64>,
         /// The other end (m).
         b: Point2<f64>,
+        /// How it echoes.
+        surface: Surface,
     },
     /// A rectangle `|u| ≤ half.x, |v| ≤ half.y` in its own frame `pose` (solid).
     Box {
@@ -34,6 +74,8 @@ pub enum Shape {
         pose: Isometry2<f64>,
         /// Half the side lengths (m).
         half: Vector2<f64>,
+        /// How it echoes.
+        surface: Surface,
     },
     /// A solid disc.
     Post {
@@ -41,20 +83,47 @@ pub enum Shape {
         centre: Point2<f64>,
         /// Radius (m).
         radius: f64,
+        /// How it echoes.
+        surface: Surface,
     },
 }
 
 impl Shape {
-    /// A wall segment.
+    /// A wall segment, [`Surface::Smooth`] (see [`Shape::with_surface`]).
     pub fn segment(a: Point2<f64>, b: Point2<f64>) -> Self {
-        Self::Segment { a, b }
+        Self::Segment {
+            a,
+            b,
+            surface: Surface::default(),
+        }
     }
 
-    /// A box of side lengths `size` centred at `centre`, turned by `heading` (rad).
+    /// A box of side lengths `size` centred at `centre`, turned by `heading` (rad);
+    /// [`Surface::Smooth`].
     pub fn boxed(centre: Point2<f64>, size: Vector2<f64>, heading: f64) -> Self {
         Self::Box {
             pose: Isometry2::new(centre.coords, heading),
             half: size / 2.0,
+            surface: Surface::default(),
+        }
+    }
+
+    /// The same shape with this surface.
+    pub fn with_surface(mut self, s: Surface) -> Self {
+        match &mut self {
+            Self::Segment { surface, .. }
+            | Self::Box { surface, .. }
+            | Self::Post { surface, .. } => *surface = s,
+        }
+        self
+    }
+
+    /// How it echoes.
+    pub fn surface(&self) -> Surface {
+        match *self {
+            Self::Segment { surface, .. }
+            | Self::Box { surface, .. }
+            | Self::Post { surface, .. } => surface,
         }
     }
 
@@ -68,9 +137,13 @@ impl Shape {
         )
     }
 
-    /// A round post.
+    /// A round post, [`Surface::Smooth`].
     pub fn post(centre: Point2<f64>, radius: f64) -> Self {
-        Self::Post { centre, radius }
+        Self::Post {
+            centre,
+            radius,
+            surface: Surface::default(),
+        }
     }
 
     /// Distance along the ray from `origin` in the unit direction `dir` to the first
@@ -78,13 +151,13 @@ impl Shape {
     /// hits at 0.
     pub fn ray(&self, origin: Point2<f64>, dir: Vector2<f64>) -> Option<f64> {
         match *self {
-            Self::Segment { a, b } => ray_segment(origin, dir, a, b),
-            Self::Box { pose, half } => {
+            Self::Segment { a, b, .. } => ray_segment(origin, dir, a, b),
+            Self::Box { pose, half, .. } => {
                 let o = pose.inverse_transform_point(&origin);
                 let d = pose.inverse_transform_vector(&dir);
                 ray_aabb(o, d, half)
             }
-            Self::Post { centre, radius } => {
+            Self::Post { centre, radius, .. } => {
                 let oc = origin - centre;
                 let c = oc.norm_squared() - radius * radius;
                 if c <= 0.0 {
@@ -105,18 +178,18 @@ impl Shape {
     /// this shape.
     pub fn overlaps(&self, footprint: &Footprint, pose: &Isometry2<f64>) -> bool {
         match *self {
-            Self::Segment { a, b } => {
+            Self::Segment { a, b, .. } => {
                 let (a, b) = (
                     pose.inverse_transform_point(&a),
                     pose.inverse_transform_point(&b),
                 );
                 segment_meets_footprint(footprint, a, b)
             }
-            Self::Box { pose: bp, half } => {
+            Self::Box { pose: bp, half, .. } => {
                 let rel = pose.inverse() * bp;
                 boxes_overlap(footprint, &rel, half)
             }
-            Self::Post { centre, radius } => {
+            Self::Post { centre, radius, .. } => {
                 footprint.reach(pose.inverse_transform_point(&centre)).0 <= radius
             }
         }
@@ -137,7 +210,7 @@ impl Shape {
         // against the shape.
         let on_footprint = |q: Point2<f64>| clamp_to(footprint, q);
         match *self {
-            Self::Segment { a, b } => {
+            Self::Segment { a, b, .. } => {
                 let (a, b) = (
                     pose.inverse_transform_point(&a),
                     pose.inverse_transform_point(&b),
@@ -154,7 +227,7 @@ impl Shape {
                 }
                 best
             }
-            Self::Box { pose: bp, half } => {
+            Self::Box { pose: bp, half, .. } => {
                 let rel = pose.inverse() * bp;
                 let mut best = (f64::INFINITY, Point2::origin());
                 for c in box_corners(&rel, half) {
@@ -169,7 +242,7 @@ impl Shape {
                 }
                 best
             }
-            Self::Post { centre, radius } => {
+            Self::Post { centre, radius, .. } => {
                 let c = pose.inverse_transform_point(&centre);
                 ((footprint.reach(c).0 - radius).max(0.0), on_footprint(c))
             }
@@ -201,7 +274,7 @@ impl World {
         Self { shapes }
     }
 
-    /// The shapes, for viewers.
+    /// The shapes with their surfaces (viewers, the scoring's ground truth).
     pub fn shapes(&self) -> &[Shape] {
         &self.shapes
     }
