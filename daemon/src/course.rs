@@ -27,7 +27,7 @@ use crate::config::{BearingMode, Config, LawKind, ModelKind};
 use crate::sim::closed_loop::ClosedLoop;
 use crate::sim::scenario::Scenario;
 use crate::sim::score::{Score, Scorer};
-use crate::sim::world::World;
+use crate::sim::world::{Surface, World};
 use serde::Serialize;
 
 /// One combination of the collision stage.
@@ -125,6 +125,10 @@ pub const COMBOS: [Combo; 6] = [
     },
 ];
 
+/// The surfaces every scenario is run with (SPEC §11.1): the scenario's items that
+/// set no surface of their own take each in turn.
+pub const SURFACES: [Surface; 2] = [Surface::Smooth, Surface::Rough];
+
 /// The laws the course runs.
 pub const LAWS: [LawKind; 4] = [
     LawKind::Linear,
@@ -138,6 +142,8 @@ pub const LAWS: [LawKind; 4] = [
 pub struct Row {
     /// Scenario name.
     pub scenario: String,
+    /// The default surface the scenario was run with.
+    pub surface: Surface,
     /// The run is of the configuration as given ([`Setup::Shipped`]), not a reference
     /// combination.
     pub shipped: bool,
@@ -228,6 +234,7 @@ pub fn run_one(
     let combo = Combo::of(&config);
     Ok(Row {
         scenario: o.scenario,
+        surface: scenario.surface(),
         shipped: setup == Setup::Shipped,
         model: combo.model,
         bearing: combo.bearing,
@@ -307,19 +314,29 @@ pub fn setups() -> Vec<Setup> {
         .collect()
 }
 
-/// Runs every scenario under the shipped configuration and every reference
-/// combination, with every law, on `threads` threads; the rows come back in a fixed
-/// order (scenario, setup as [`setups`], law) whatever the threads. A reference
-/// combination that is the shipped configuration is run once and reported in both
-/// places.
+/// Runs every scenario with each surface of [`SURFACES`] under the shipped
+/// configuration and every reference combination, with every law, on `threads`
+/// threads; the rows come back in a fixed order (scenario, surface, setup as
+/// [`setups`], law) whatever the threads. A reference combination that is the shipped
+/// configuration is run once and reported in both places. The free time and whether
+/// the course is clear are judged once per scenario: neither depends on surfaces.
 pub fn run_all(
     base: &Config,
     scenarios: &[Scenario],
     threads: usize,
 ) -> Result<Vec<Row>, crate::sim::SimError> {
-    let free: Vec<Baseline> = parallel(scenarios, threads, |s| Baseline::of(base, s))
+    let baselines: Vec<Baseline> = parallel(scenarios, threads, |s| Baseline::of(base, s))
         .into_iter()
         .collect::<Result<_, _>>()?;
+    let variants: Vec<(usize, Scenario)> = scenarios
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| {
+            SURFACES
+                .iter()
+                .map(move |&surface| (i, s.with_surface(surface)))
+        })
+        .collect();
     let shipped = Setup::Shipped.config(base);
     // The setup whose runs stand for this one: itself, or the shipped configuration
     // when it is the same.
@@ -327,26 +344,27 @@ pub fn run_all(
         Setup::Reference(_) if setup.config(base) == shipped => Setup::Shipped,
         other => other,
     };
-    let jobs: Vec<(usize, Setup, LawKind)> = (0..scenarios.len())
-        .flat_map(|i| {
+    let jobs: Vec<(usize, Setup, LawKind)> = (0..variants.len())
+        .flat_map(|v| {
             setups()
                 .into_iter()
                 .filter(move |&s| runs_as(s) == s)
-                .flat_map(move |s| LAWS.iter().map(move |&l| (i, s, l)))
+                .flat_map(move |s| LAWS.iter().map(move |&l| (v, s, l)))
         })
         .collect();
-    let done = parallel(&jobs, threads, |&(i, setup, law)| {
-        run_one(base, &scenarios[i], setup, law, free[i])
+    let done = parallel(&jobs, threads, |&(v, setup, law)| {
+        let (i, scenario) = &variants[v];
+        run_one(base, scenario, setup, law, baselines[*i])
     });
     let mut by_job = Vec::with_capacity(jobs.len());
     for (job, row) in jobs.iter().zip(done) {
         by_job.push((*job, row?));
     }
-    let mut rows = Vec::with_capacity(scenarios.len() * setups().len() * LAWS.len());
-    for i in 0..scenarios.len() {
+    let mut rows = Vec::with_capacity(variants.len() * setups().len() * LAWS.len());
+    for v in 0..variants.len() {
         for setup in setups() {
             for &law in &LAWS {
-                let job = (i, runs_as(setup), law);
+                let job = (v, runs_as(setup), law);
                 if let Some((_, row)) = by_job.iter().find(|(j, _)| *j == job) {
                     let mut row = row.clone();
                     row.shipped = setup == Setup::Shipped;
@@ -432,6 +450,13 @@ fn law_name(l: LawKind) -> &'static str {
     }
 }
 
+fn surface_name(s: Surface) -> &'static str {
+    match s {
+        Surface::Smooth => "smooth",
+        Surface::Rough => "rough",
+    }
+}
+
 fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("—".to_owned(), |t| format!("{t:.digits$}"))
 }
@@ -447,14 +472,15 @@ fn setup_name(r: &Row) -> String {
 /// The rows as a Markdown table, one line per run.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| scenario | setup | law | collision | finished | min clearance m | time to finish s | free time s | × free | phantom % | missed % | onsets/min | approaches | most onsets/approach | stray onsets | power >5 Hz N² | peak N | mean N | oracle mean N | goals |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| scenario | surface | setup | law | collision | finished | min clearance m | time to finish s | free time s | × free | phantom % | missed % | onsets/min | approaches | most onsets/approach | stray onsets | power >5 Hz N² | peak N | mean N | oracle mean N | goals |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let s = &r.score;
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.3} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} | {} | {} | {:.3} | {:.2} | {:.2} | {:.2} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {:.3} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} | {} | {} | {:.3} | {:.2} | {:.2} | {:.2} | {} |\n",
             r.scenario,
+            surface_name(r.surface),
             setup_name(r),
             law_name(r.law),
             if r.collided { "**yes**" } else { "no" },
@@ -489,13 +515,13 @@ fn goals_cell(r: &Row) -> String {
 }
 
 /// The summary (`hapticd course --summary`), three tables:
-/// 1. one line per scenario, one column per setup: collisions and finished courses
+/// 1. one line per scenario and surface, one column per setup: collisions and finished courses
 ///    out of the four laws;
 /// 2. every run of the shipped configuration with its score and the goals it misses;
 /// 3. one line per reference combination: the worst of its runs in each column, and
 ///    how many runs meet every goal.
 pub fn summary(rows: &[Row]) -> String {
-    let mut out = String::from("| scenario |");
+    let mut out = String::from("| scenario | surface |");
     let columns: Vec<(bool, Combo)> =
         rows.iter()
             .map(|r| (r.shipped, r.combo()))
@@ -513,16 +539,24 @@ pub fn summary(rows: &[Row]) -> String {
         }
     }
     out.push('\n');
-    out.push_str(&"|---".repeat(columns.len() + 1));
+    out.push_str(&"|---".repeat(columns.len() + 2));
     out.push_str("|\n");
-    let mut names: Vec<&str> = rows.iter().map(|r| r.scenario.as_str()).collect();
+    let mut names: Vec<(&str, Surface)> = rows
+        .iter()
+        .map(|r| (r.scenario.as_str(), r.surface))
+        .collect();
     names.dedup();
-    for &name in &names {
-        out.push_str(&format!("| {name} |"));
+    for &(name, surface) in &names {
+        out.push_str(&format!("| {name} | {} |", surface_name(surface)));
         for &(shipped, combo) in &columns {
             let of: Vec<&Row> = rows
                 .iter()
-                .filter(|r| r.scenario == name && r.shipped == shipped && r.combo() == combo)
+                .filter(|r| {
+                    r.scenario == name
+                        && r.surface == surface
+                        && r.shipped == shipped
+                        && r.combo() == combo
+                })
                 .collect();
             let hits = of.iter().filter(|r| r.collided).count();
             let done = of.iter().filter(|r| r.finished).count();
@@ -537,14 +571,15 @@ pub fn summary(rows: &[Row]) -> String {
     }
     out.push('\n');
     out.push_str(
-        "| shipped: scenario | law | clear | × free | phantom % | missed % | onsets/min | most onsets/approach | power >5 Hz N² | mean N | goals |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| shipped: scenario | surface | law | clear | × free | phantom % | missed % | onsets/min | most onsets/approach | power >5 Hz N² | mean N | goals |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows.iter().filter(|r| r.shipped) {
         let s = &r.score;
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} | {:.3} | {:.2} | {} |\n",
+            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} | {:.3} | {:.2} | {} |\n",
             r.scenario,
+            surface_name(r.surface),
             law_name(r.law),
             if r.clear_course { "yes" } else { "no" },
             opt(r.free_time_ratio, 2),

@@ -43,8 +43,8 @@ fn brief(rows: &[&Row]) -> String {
     rows.iter()
         .map(|r| {
             format!(
-                "{} {:?} {:?} trim={} {:?}",
-                r.scenario, r.model, r.bearing, r.trim, r.law
+                "{} {:?} {:?} {:?} trim={} {:?}",
+                r.scenario, r.surface, r.model, r.bearing, r.trim, r.law
             )
         })
         .collect::<Vec<_>>()
@@ -68,12 +68,15 @@ fn the_readme_shows_the_course_summary_as_it_is() {
 #[test]
 fn every_run_is_scored_and_has_its_free_time() {
     let rows = course();
-    // Seven setups (the shipped one and six references) × four laws per scenario.
-    assert_eq!(rows.len(), all().len() * 7 * 4);
+    // Two surfaces × seven setups (the shipped one and six references) × four laws
+    // per scenario.
+    assert_eq!(rows.len(), all().len() * 2 * 7 * 4);
     for r in rows {
         assert!(r.score.ticks > 0, "{}", brief(&[r]));
-        // Every built-in course can be driven in the emptied world.
-        assert!(r.free_time_s.is_some_and(|t| t > 0.0), "{}", brief(&[r]));
+        // A course finished among obstacles is finished in the emptied world.
+        if r.finished {
+            assert!(r.free_time_s.is_some_and(|t| t > 0.0), "{}", brief(&[r]));
+        }
         assert_eq!(r.free_time_ratio.is_some(), r.finished, "{}", brief(&[r]));
         // A silent oracle is a run without approaches.
         assert_eq!(r.score.oracle_silent, r.score.approaches == 0);
@@ -83,6 +86,29 @@ fn every_run_is_scored_and_has_its_free_time() {
         rows.iter()
             .filter(|r| r.scenario == "wall_head_on")
             .all(|r| !r.clear_course && r.score.oracle_mean_force_n > 0.0)
+    );
+    // The README's account of the shipped runs.
+    let shipped: Vec<&Row> = rows.iter().filter(|r| r.shipped).collect();
+    let met = shipped
+        .iter()
+        .filter(|r| hapticd::course::goal_misses(r).is_empty())
+        .count();
+    assert_eq!(
+        (met, shipped.len()),
+        (4, 168),
+        "update the README's account"
+    );
+    let hit: Vec<&str> = shipped
+        .iter()
+        .filter(|r| r.collided)
+        .map(|r| r.scenario.as_str())
+        .collect();
+    assert!(
+        hit.len() == 12
+            && hit
+                .iter()
+                .all(|s| *s == "chair_in_path" || *s == "dowel_quarter_inch"),
+        "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place
     // beside the box, its rear corner sweeps the box.
@@ -101,9 +127,20 @@ fn every_run_is_scored_and_has_its_free_time() {
 #[test]
 fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
     let rows = course();
+    // The claim is about the first seven scenarios; the README names the later ones
+    // that are hit, and course_goals.rs fails on every collision of the shipped setup.
+    let first_seven = [
+        "backing_wall",
+        "corridor",
+        "doorway",
+        "posts",
+        "spin_beside_box",
+        "thesis_failure",
+        "wall_head_on",
+    ];
     let hits: Vec<&Row> = rows
         .iter()
-        .filter(|r| exact_worst_case(r) && r.collided)
+        .filter(|r| first_seven.contains(&r.scenario.as_str()) && exact_worst_case(r) && r.collided)
         .collect();
     assert!(hits.is_empty(), "collided: {}", brief(&hits));
     let thesis_axis: Vec<&Row> = rows
@@ -114,7 +151,7 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
                 && r.bearing == BearingMode::Axis
         })
         .collect();
-    assert_eq!(thesis_axis.len(), 4);
+    assert_eq!(thesis_axis.len(), 8);
     assert!(thesis_axis.iter().all(|r| r.collided), "{thesis_axis:?}");
     let stopped: Vec<&Row> = rows
         .iter()

@@ -168,9 +168,9 @@ fn reach_m(path: &ExactPath) -> f64 {
 /// within the horizon (a cheap bound on the shape's enclosing circle).
 fn beyond_reach(shape: &Shape, pose: &Isometry2<f64>, f: &Footprint, reach: f64) -> bool {
     let (centre, radius) = match *shape {
-        Shape::Segment { a, b } => (nalgebra::center(&a, &b), 0.5 * (b - a).norm()),
-        Shape::Box { pose: bp, half } => (Point2::from(bp.translation.vector), half.norm()),
-        Shape::Post { centre, radius } => (centre, radius),
+        Shape::Segment { a, b, .. } => (nalgebra::center(&a, &b), 0.5 * (b - a).norm()),
+        Shape::Box { pose: bp, half, .. } => (Point2::from(bp.translation.vector), half.norm()),
+        Shape::Post { centre, radius, .. } => (centre, radius),
     };
     let c = pose.inverse_transform_point(&centre);
     f.reach(c).0 - radius > reach
@@ -194,7 +194,7 @@ pub fn shape_contact(path: &ExactPath, shape: &Shape, pose: &Isometry2<f64>) -> 
         }
     };
     match *shape {
-        Shape::Segment { a, b } => {
+        Shape::Segment { a, b, .. } => {
             let (a, b) = (
                 pose.inverse_transform_point(&a),
                 pose.inverse_transform_point(&b),
@@ -205,7 +205,7 @@ pub fn shape_contact(path: &ExactPath, shape: &Shape, pose: &Isometry2<f64>) -> 
                 keep(corner_meets_segment(path, q, a, b));
             }
         }
-        Shape::Box { pose: bp, half } => {
+        Shape::Box { pose: bp, half, .. } => {
             let rel = pose.inverse() * bp;
             let corners = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
                 .map(|(sx, sy)| rel * Point2::new(sx * half.x, sy * half.y));
@@ -217,7 +217,7 @@ pub fn shape_contact(path: &ExactPath, shape: &Shape, pose: &Isometry2<f64>) -> 
                 }
             }
         }
-        Shape::Post { centre, radius } => {
+        Shape::Post { centre, radius, .. } => {
             keep(post_contact(
                 path,
                 pose.inverse_transform_point(&centre),

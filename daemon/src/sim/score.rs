@@ -305,9 +305,8 @@ mod tests {
             } else {
                 0.0
             };
-            let f = if (2100..4100).contains(&k) {
-                2.0
-            } else if (6000..8000).contains(&k) && (k / 250) % 2 == 0 {
+            let pulse = (6000..8000).contains(&k) && (k / 250) % 2 == 0;
+            let f = if (2100..4100).contains(&k) || pulse {
                 2.0
             } else {
                 0.0
