@@ -7,6 +7,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use hapticd::config::{Config, HapticsConfig, LawKind};
 use hapticd::haptics::{Law, Shaper};
 use hapticd::platform::Platform;
+use nalgebra::Vector2;
 use std::hint::black_box;
 
 /// Ticks in one sweep: four seconds at 1 kHz.
@@ -55,12 +56,12 @@ fn laws(c: &mut Criterion) {
         group.bench_function(name, |b| {
             b.iter(|| {
                 shaper.reset();
-                let mut total = 0.0;
+                let mut total = 0.0f32;
                 let mut flags = 0u16;
                 for &(x, xdot) in black_box(inputs.as_slice()) {
                     let raw = law.force(black_box(x), black_box(xdot));
-                    let shaped = shaper.shape(raw, DT);
-                    total += shaped.force;
+                    let shaped = shaper.shape(raw, Vector2::x(), DT);
+                    total += shaped.magnitude;
                     flags |= shaped.flags;
                 }
                 black_box((total, flags))

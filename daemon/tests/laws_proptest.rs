@@ -1,7 +1,8 @@
 //! Property tests of the force laws and their shaping (SPEC §8.1, §8.2): for every law,
 //! with its default parameters and with random valid ones, the shaped force is finite
 //! and within [0, f_max] whatever comes in, no threat is exactly 0, the raw force never
-//! rises with distance, and the slew limit always holds.
+//! rises with distance, and the slew limit always holds. The shaper is the vector one,
+//! fed a fixed direction here; `vector_proptest.rs` turns the direction as well.
 
 use hapticd::config::{
     Config, ExponentialParams, HapticsConfig, IncreasingLinearParams, IncreasingLinearZone,
@@ -11,6 +12,7 @@ use hapticd::haptics::law::{Law, MAX_ZONES};
 use hapticd::haptics::shaping::Shaper;
 use hapticd::platform::Platform;
 use ipc_types::force::flags;
+use nalgebra::Vector2;
 use proptest::collection::vec;
 use proptest::prelude::*;
 use proptest::sample::select;
@@ -165,6 +167,14 @@ fn setup() -> impl Strategy<Value = (HapticsConfig, f64)> {
     ]
 }
 
+/// Relative rounding of the published `f32` force.
+const F32_ROUNDING: f64 = 1e-6;
+
+/// `f_max`, with the rounding of the `f32` force that is published.
+fn limit(haptics: &HapticsConfig) -> f64 {
+    haptics.f_max * (1.0 + F32_ROUNDING)
+}
+
 /// The law and a fresh shaper, after checking the generator made a valid config.
 fn build(haptics: &HapticsConfig, v_max: f64) -> Result<(Law, Shaper), TestCaseError> {
     let config = Config {
@@ -238,9 +248,10 @@ proptest! {
         let (law, mut shaper) = build(&haptics, v_max)?;
         for (threat, dt) in steps {
             let raw = law.force_for(threat);
-            let out = shaper.shape(raw, dt);
-            prop_assert!(out.force.is_finite(), "{threat:?} gave {out:?}");
-            prop_assert!((0.0..=haptics.f_max).contains(&out.force), "{threat:?} gave {out:?}");
+            let out = shaper.shape(raw, Vector2::x(), dt);
+            let force = f64::from(out.magnitude);
+            prop_assert!(force.is_finite(), "{threat:?} gave {out:?}");
+            prop_assert!((0.0..=limit(&haptics)).contains(&force), "{threat:?} gave {out:?}");
             prop_assert_eq!(out.flags & flags::FAULT != 0, !raw.is_finite(), "raw {}", raw);
             prop_assert_eq!(out.flags & flags::SATURATED != 0, raw.is_finite() && raw > haptics.f_max);
         }
@@ -255,19 +266,19 @@ proptest! {
         let (law, mut shaper) = build(&haptics, v_max)?;
         prop_assert_eq!(law.force_for(None), 0.0);
         let mut fresh = shaper.clone();
-        let out = fresh.shape(law.force_for(None), dt);
-        prop_assert_eq!((out.force, out.flags), (0.0, 0));
+        let out = fresh.shape(law.force_for(None), Vector2::x(), dt);
+        prop_assert_eq!((out.force, out.magnitude, out.flags), ([0.0; 3], 0.0, 0));
 
         // Whatever came before, with no threat the force slews down to exactly 0.
         for (threat, dt) in before {
-            shaper.shape(law.force_for(threat), dt);
+            shaper.shape(law.force_for(threat), Vector2::x(), dt);
         }
         let ticks = (haptics.f_max / haptics.slew).ceil() as usize + 1;
         for _ in 0..ticks {
-            let out = shaper.shape(law.force_for(None), 1.0);
+            let out = shaper.shape(law.force_for(None), Vector2::x(), 1.0);
             prop_assert_eq!(out.flags, 0);
         }
-        prop_assert_eq!(shaper.last(), 0.0);
+        prop_assert_eq!(shaper.last_magnitude(), 0.0);
     }
 
     #[test]
@@ -310,14 +321,15 @@ proptest! {
                 Input::Raw(raw) => raw,
                 Input::Threat(threat) => law.force_for(threat),
             };
-            let before = shaper.last();
-            let out = shaper.shape(raw, dt);
+            let before = shaper.last_magnitude();
+            let out = shaper.shape(raw, Vector2::x(), dt);
+            let force = f64::from(out.magnitude);
             let allowed = if dt.is_finite() && dt > 0.0 { haptics.slew * dt } else { 0.0 };
             prop_assert!(
-                (out.force - before).abs() <= allowed + 1e-9,
-                "{before} -> {} with raw {raw}, dt {dt}", out.force
+                (force - before).abs() <= allowed + F32_ROUNDING * haptics.f_max.max(1.0),
+                "{before} -> {force} with raw {raw}, dt {dt}"
             );
-            prop_assert!((0.0..=haptics.f_max).contains(&out.force));
+            prop_assert!((0.0..=limit(&haptics)).contains(&force));
             prop_assert_eq!(shaper.last(), out.force);
         }
     }

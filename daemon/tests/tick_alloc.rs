@@ -1,6 +1,6 @@
 //! The haptic loop's tick allocates nothing in steady state (SPEC §8.3, §14): a
 //! counting global allocator watches 10,000 ticks, across a reload's cross-fade, stale
-//! input and threats coming and going.
+//! input and threats coming and going, turning and fading at the horizon.
 
 use hapticd::collision::threat::Threat;
 use hapticd::config::{Config, LawKind};
@@ -66,8 +66,13 @@ fn ten_thousand_ticks_allocate_nothing() {
         // between ticks 6,000 and 7,000 (stale, fade); a NaN path once.
         let frame = now - (k % 50) * MS;
         let fresh = !(6_000..7_000).contains(&k);
+        // Each frame's threat points another way and fades in and out at the horizon,
+        // so the vector shaper turns and keeps directions.
+        let angle = (k / 50) as f64 * 0.7;
         let mut t = (!(k / 50).is_multiple_of(5)).then_some(Threat {
             stamp_ns: frame,
+            direction: Vector2::new(angle.cos(), angle.sin()),
+            presence: ((k / 50) % 4) as f64 / 3.0,
             ..threat
         });
         if k == 8_000 {

@@ -32,6 +32,8 @@ pub struct HapticsConfig {
     /// Fade to zero when the ranges or the twist go stale (s).
     pub fade: f64,
     /// Base frame to device frame, row-major 3×3; the force is `map · (−F·direction, 0)`.
+    /// Its operator norm over the two columns that act ([`device_map_gain`]) must be at
+    /// most 1, so the device force is never longer than the base force.
     pub device_map: [[f64; 3]; 3],
     /// `[haptics.linear]`.
     pub linear: LinearParams,
@@ -171,6 +173,22 @@ impl HapticsConfig {
                 v.finite(format!("{key}.device_map[{r}][{c}]"), *value);
             }
         }
+        if self.device_map.iter().flatten().all(|x| x.is_finite()) {
+            let gain = device_map_gain(&self.device_map);
+            // Written so that a NaN (an overflow of a huge map) fails too.
+            if !(0.0..=1.0 + DEVICE_MAP_ROUNDING).contains(&gain) {
+                v.error(
+                    format!("{key}.device_map"),
+                    format!(
+                        "lengthens a force by up to {gain:.6} (its largest singular value over \
+                         the x and y columns); it must be at most 1, so that the device force \
+                         is never longer than the base force f_max bounds. Each row's norm \
+                         being at most 1 is not enough: rows (0.707, 0.707, 0) twice lengthen \
+                         a diagonal force by 1.41"
+                    ),
+                );
+            }
+        }
         let k = format!("{key}.linear");
         v.non_negative(format!("{k}.engage"), self.linear.engage);
         v.non_negative(format!("{k}.k"), self.linear.k);
@@ -211,6 +229,30 @@ impl HapticsConfig {
     }
 }
 
+/// How far above 1 [`device_map_gain`] may be, for maps written with rounded digits: a
+/// rotation by 45° written as 0.70711 is 1 + 4.6·10⁻⁶. The shaper saturates the device
+/// force to `f_max` anyway; this only keeps such a map from being refused.
+pub const DEVICE_MAP_ROUNDING: f64 = 1e-5;
+
+/// The most `device_map` lengthens a base-frame force: its operator norm (largest
+/// singular value) over the x and y columns, the only ones that act since the base
+/// force's z is 0.
+///
+/// The norm, not the rows' norms, is what bounds `|map · f| / |f|`: every row of
+/// `[[a, a, 0], [a, a, 0], …]` with `a = 1/√2` has norm 1, yet it maps (a, a, 0) to
+/// (1, 1, 0), √2 longer. With a 3×2 matrix A, it is the square root of the larger
+/// eigenvalue of the 2×2 AᵀA, in closed form. Not finite for a map too large for it.
+pub fn device_map_gain(map: &[[f64; 3]; 3]) -> f64 {
+    let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
+    for row in map {
+        a += row[0] * row[0];
+        b += row[0] * row[1];
+        c += row[1] * row[1];
+    }
+    let half_diff = (a - c) / 2.0;
+    ((a + c) / 2.0 + (half_diff * half_diff + b * b).sqrt()).sqrt()
+}
+
 /// Zone bounds must be positive, finite and strictly ascending, and few enough to fit.
 fn zone_bounds(v: &mut Validator, key: &str, bounds: impl ExactSizeIterator<Item = f64>) {
     if bounds.len() == 0 || bounds.len() > MAX_ZONES {
@@ -232,5 +274,90 @@ fn zone_bounds(v: &mut Validator, key: &str, bounds: impl ExactSizeIterator<Item
             );
         }
         previous = Some(upto);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn errors_of(device_map: [[f64; 3]; 3]) -> Vec<String> {
+        let config = Config {
+            haptics: HapticsConfig {
+                device_map,
+                ..HapticsConfig::default()
+            },
+            ..Config::default()
+        };
+        config.validate().iter().map(|e| e.to_string()).collect()
+    }
+
+    #[test]
+    fn the_gain_is_the_operator_norm() {
+        let a = std::f64::consts::FRAC_1_SQRT_2;
+        let cases = [
+            (HapticsConfig::default().device_map, 1.0),
+            ([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]], 1.0),
+            ([[a, -a, 0.0], [a, a, 0.0], [0.0, 0.0, 0.0]], 1.0),
+            // Every row of norm 1, and yet √2.
+            ([[a, a, 0.0], [a, a, 0.0], [0.0, 0.0, 0.0]], 2f64.sqrt()),
+            ([[100.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]], 100.0),
+            ([[0.5, 0.0, 9.0], [0.0, 0.25, 9.0], [0.0, 0.0, 9.0]], 0.5),
+            ([[0.0; 3]; 3], 0.0),
+        ];
+        for (map, gain) in cases {
+            assert!(
+                (device_map_gain(&map) - gain).abs() < 1e-12,
+                "{map:?}: {}",
+                device_map_gain(&map)
+            );
+        }
+        assert!(!device_map_gain(&[[1e200, 0.0, 0.0], [0.0; 3], [0.0; 3]]).is_finite());
+    }
+
+    #[test]
+    fn a_map_that_lengthens_the_force_is_refused_with_its_key() {
+        let a = std::f64::consts::FRAC_1_SQRT_2;
+        for map in [
+            [[100.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
+            [[1e39, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
+            [[1e308, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
+            [[a, a, 0.0], [a, a, 0.0], [0.0, 0.0, 0.0]],
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.1, 0.0]],
+        ] {
+            let errors = errors_of(map);
+            assert_eq!(errors.len(), 1, "{map:?}: {errors:?}");
+            assert!(
+                errors[0].contains("haptics.device_map") && errors[0].contains("at most 1"),
+                "{errors:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn maps_that_do_not_lengthen_pass() {
+        // 45°, written with five digits (clippy would have the constant; the point is
+        // that a user does not write it).
+        #[allow(clippy::approx_constant)]
+        let r = 0.70711;
+        for map in [
+            HapticsConfig::default().device_map,
+            [[r, -r, 0.0], [r, r, 0.0], [0.0, 0.0, 0.0]],
+            [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            [[0.5, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.0]],
+            [[0.0; 3]; 3],
+        ] {
+            assert_eq!(errors_of(map), Vec::<String>::new(), "{map:?}");
+        }
+    }
+
+    #[test]
+    fn a_non_finite_entry_is_named_alone() {
+        let mut map = HapticsConfig::default().device_map;
+        map[1][2] = f64::NAN;
+        let errors = errors_of(map);
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(errors[0].contains("haptics.device_map[1][2]"), "{errors:?}");
     }
 }

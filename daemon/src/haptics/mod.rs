@@ -7,4 +7,4 @@ pub mod shaping;
 pub mod tick;
 
 pub use law::Law;
-pub use shaping::{Shaped, Shaper, device_force};
+pub use shaping::{Shaped, Shaper};

@@ -2,13 +2,16 @@
 //! snapshot of the perception stage in, one force sample out.
 //!
 //! It predicts the threat's path length to now, applies the law (cross-fading from the
-//! previous law after a reload), fades to zero when the inputs are stale, and shapes
-//! the result. It allocates nothing, takes no lock and makes no system call, so the
-//! real-time thread can call it on every tick; a counting-allocator test holds it to
-//! that.
+//! previous law after a reload), scales it by the threat's presence (so a threat fades
+//! in and out at the horizon), fades to zero when the inputs are stale, and shapes the
+//! result as a vector along the threat's direction (SPEC §8.2): the published vector
+//! is slew-limited, keeps its direction while it fades, is at most `f_max` long and
+//! `magnitude_n` is its norm. It allocates nothing, takes no lock and makes no system
+//! call, so the real-time thread can call it on every tick; a counting-allocator test
+//! holds it to that.
 
 use super::law::Law;
-use super::shaping::{Shaper, device_force};
+use super::shaping::Shaper;
 use crate::collision::threat::Threat;
 use crate::config::Config;
 use crate::platform::Platform;
@@ -98,7 +101,7 @@ impl HapticTick {
         Self {
             config,
             fading_from: None,
-            shaper: Shaper::new(config.f_max, config.slew),
+            shaper: Shaper::new(config.f_max, config.slew, config.device_map),
             gain: 1.0,
             stale: false,
             seq: 0,
@@ -110,7 +113,8 @@ impl HapticTick {
     /// cross-fade while the new one fades in, and the shaper keeps its output.
     pub fn reconfigure(&mut self, config: LoopConfig, now_ns: u64) {
         self.fading_from = Some((self.config.law, now_ns));
-        self.shaper.retune(config.f_max, config.slew);
+        self.shaper
+            .retune(config.f_max, config.slew, config.device_map);
         self.config = config;
     }
 
@@ -169,6 +173,15 @@ impl HapticTick {
                 raw = a * raw + (1.0 - a) * old.force_for(predicted);
             }
         }
+        // The threat fades in and out at the horizon (SPEC §8.2); a presence that is not
+        // a number stays one, and the shaper turns it into a FAULT.
+        if let Some(t) = &snap.threat {
+            raw *= if t.presence.is_nan() {
+                f64::NAN
+            } else {
+                t.presence.clamp(0.0, 1.0)
+            };
+        }
         let step = if c.fade_s > 0.0 {
             dt_s.max(0.0) / c.fade_s
         } else {
@@ -179,15 +192,20 @@ impl HapticTick {
         } else {
             (self.gain + step).min(1.0)
         };
+        let target = raw * self.gain;
+        // No threat or a contact point at rest: no direction of its own, and the shaper
+        // keeps the last one, so the force fades without turning.
+        let direction = snap
+            .threat
+            .map_or_else(nalgebra::Vector2::zeros, |t| t.direction);
         // While stale the force only falls (SPEC §8.5): the prediction from the last
         // frame may still be rising, and the output may still be slewing up to it, but
         // nothing new justifies more force than the operator already feels.
-        let target = if stale {
-            (raw * self.gain).min(self.shaper.last())
+        let shaped = if stale {
+            self.shaper.shape_falling(target, direction, dt_s)
         } else {
-            raw * self.gain
+            self.shaper.shape(target, direction, dt_s)
         };
-        let shaped = self.shaper.shape(target, dt_s);
 
         let mut f = shaped.flags;
         match &snap.threat {
@@ -207,16 +225,13 @@ impl HapticTick {
         if stale_twist {
             f |= flags::STALE_TWIST;
         }
-        let direction = snap
-            .threat
-            .map_or_else(nalgebra::Vector2::zeros, |t| t.direction);
         let finite32 = |v: f64| if v.is_finite() { v as f32 } else { 0.0 };
         self.seq += 1;
         *out = ForceSample {
             seq: self.seq,
             stamp_ns: now_ns,
-            force_n: device_force(shaped.force, direction, &c.device_map),
-            magnitude_n: shaped.force as f32,
+            force_n: shaped.force,
+            magnitude_n: shaped.magnitude,
             path_length_m: predicted.map_or(0.0, |(x, _)| finite32(x)),
             ttc_s: snap.threat.map_or(0.0, |t| finite32(t.ttc_s)),
             approach_speed_mps: snap.threat.map_or(0.0, |t| finite32(t.approach_speed_mps)),
@@ -401,5 +416,191 @@ mod tests {
             tick.tick(T0 + 1, 1e-3, &snap, &mut s).first_use_of_frame,
             None
         );
+    }
+    fn norm(v: [f32; 3]) -> f64 {
+        v.iter().map(|&c| f64::from(c).powi(2)).sum::<f64>().sqrt()
+    }
+
+    fn dist(a: [f32; 3], b: [f32; 3]) -> f64 {
+        norm([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
+    }
+
+    /// |a × b| / (|a|·|b|): 0 when both lie on one line.
+    fn sin_angle(a: [f32; 3], b: [f32; 3]) -> f64 {
+        let (a, b) = (a.map(f64::from), b.map(f64::from));
+        let c = [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ];
+        (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
+            / (norm(a.map(|c| c as f32)) * norm(b.map(|c| c as f32)))
+    }
+
+    /// The vector properties of SPEC §8.2 between two consecutive samples 1 ms apart.
+    fn smooth(before: &ForceSample, after: &ForceSample, f_max: f64) {
+        assert!(
+            dist(after.force_n, before.force_n) <= 200.0 * 1e-3 + 1e-5,
+            "{before:?} -> {after:?}"
+        );
+        assert!((norm(after.force_n) - f64::from(after.magnitude_n)).abs() <= 1e-6);
+        assert!(f64::from(after.magnitude_n) <= f_max * (1.0 + 1e-6));
+    }
+
+    fn along(d: Vector2<f64>) -> Threat {
+        Threat {
+            direction: d,
+            ..threat(1.0, 0.0, 0)
+        }
+    }
+
+    #[test]
+    fn when_the_threat_ends_the_vector_fades_along_its_last_direction() {
+        // Issue 10: force_n dropped from (−4.1, 0, 0) to 0 in one tick while
+        // magnitude_n faded.
+        let mut tick = HapticTick::new(LoopConfig::from_config(&Config::default()));
+        let d = Vector2::new(0.8, 0.6);
+        let mut last = run(&mut tick, Some(along(d)), T0, 50);
+        assert!((f64::from(last.magnitude_n) - 4.0).abs() < 1e-4, "{last:?}");
+        let pushing = last.force_n;
+        let mut s = ForceSample::default();
+        for k in 50..100 {
+            let now = T0 + k * MS;
+            tick.tick(now, 1e-3, &fresh(None, now), &mut s);
+            smooth(&last, &s, 8.0);
+            assert!(s.has(flags::NO_THREAT));
+            if s.magnitude_n > 0.0 {
+                assert!(sin_angle(s.force_n, pushing) < 1e-6, "{s:?}");
+                assert!(s.force_n[0] < 0.0 && s.force_n[1] < 0.0, "{s:?}");
+            }
+            last = s;
+        }
+        assert_eq!((s.force_n, s.magnitude_n), ([0.0; 3], 0.0));
+    }
+
+    #[test]
+    fn a_flipped_threat_turns_the_vector_at_the_slew_rate() {
+        let mut tick = HapticTick::new(LoopConfig::from_config(&Config::default()));
+        let mut last = run(&mut tick, Some(along(Vector2::x())), T0, 50);
+        let mut s = ForceSample::default();
+        let mut ticks_to_turn = None;
+        for k in 50..150 {
+            let now = T0 + k * MS;
+            tick.tick(now, 1e-3, &fresh(Some(along(-Vector2::x())), now), &mut s);
+            smooth(&last, &s, 8.0);
+            assert_eq!(s.force_n[1], 0.0);
+            if ticks_to_turn.is_none() && (s.force_n[0] - 4.0).abs() < 1e-5 {
+                ticks_to_turn = Some(k - 49);
+            }
+            last = s;
+        }
+        // From −4 N to +4 N at 0.2 N a tick.
+        assert_eq!(ticks_to_turn, Some(40));
+    }
+
+    #[test]
+    fn a_law_swap_fades_without_turning() {
+        let mut config = Config::default();
+        let linear = LoopConfig::from_config(&config);
+        config.haptics.linear.k = 0.0;
+        config.haptics.linear.c = 0.0;
+        let nothing = LoopConfig::from_config(&config);
+        let mut tick = HapticTick::new(linear);
+        let t = Some(along(Vector2::new(-0.6, 0.8)));
+        let mut last = run(&mut tick, t, T0, 50);
+        let pushing = last.force_n;
+        tick.reconfigure(nothing, T0 + 50 * MS);
+        let mut s = ForceSample::default();
+        for k in 50..150 {
+            let now = T0 + k * MS;
+            tick.tick(now, 1e-3, &fresh(t, now), &mut s);
+            smooth(&last, &s, 8.0);
+            assert!(s.magnitude_n <= last.magnitude_n);
+            if s.magnitude_n > 0.0 {
+                assert!(sin_angle(s.force_n, pushing) < 1e-6, "{s:?}");
+            }
+            last = s;
+        }
+        assert_eq!(s.magnitude_n, 0.0);
+    }
+
+    #[test]
+    fn the_force_follows_the_presence_continuously() {
+        let mut tick = HapticTick::new(LoopConfig::from_config(&Config::default()));
+        let t = along(Vector2::x());
+        let mut last = run(&mut tick, Some(t), T0, 50);
+        let mut s = ForceSample::default();
+        // Presence falls from 1 to 0 over 500 ms, as at the horizon, then rises again.
+        for k in 0..1200u64 {
+            let presence = if k < 500 {
+                1.0 - k as f64 / 500.0
+            } else if k < 700 {
+                0.0
+            } else {
+                ((k - 700) as f64 / 500.0).min(1.0)
+            };
+            let now = T0 + (50 + k) * MS;
+            tick.tick(
+                now,
+                1e-3,
+                &fresh(Some(Threat { presence, ..t }), now),
+                &mut s,
+            );
+            smooth(&last, &s, 8.0);
+            // Slower than the slew limit: the force is the law's times the presence.
+            assert!(
+                (f64::from(s.magnitude_n) - 4.0 * presence).abs() < 1e-4,
+                "tick {k}: {s:?} at presence {presence}"
+            );
+            assert!(s.force_n[0] <= 0.0 && s.force_n[1] == 0.0);
+            last = s;
+        }
+        // A presence that is not a number is a fault; one outside [0, 1] is clamped.
+        tick.tick(
+            T0 + 2000 * MS,
+            1e-3,
+            &fresh(
+                Some(Threat {
+                    presence: f64::NAN,
+                    ..t
+                }),
+                T0 + 2000 * MS,
+            ),
+            &mut s,
+        );
+        assert!(s.has(flags::FAULT) && s.magnitude_n.is_finite());
+        let s = run(
+            &mut tick,
+            Some(Threat { presence: 7.0, ..t }),
+            T0 + 2001 * MS,
+            100,
+        );
+        assert!(
+            (s.magnitude_n - 4.0).abs() < 1e-4 && !s.has(flags::FAULT),
+            "{s:?}"
+        );
+    }
+
+    #[test]
+    fn the_published_force_is_bounded_by_f_max_whatever_the_map() {
+        // Issue 11: these maps published −455 N, 2.07e38 N and (0, 0, 0) at 4.26 N.
+        for scale in [100.0, 1e39, 1e308] {
+            let mut config = LoopConfig::from_config(&Config::default());
+            config.device_map = [[scale, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]];
+            let mut tick = HapticTick::new(config);
+            let s = run(&mut tick, Some(threat(0.9, 0.0, 0)), T0, 100);
+            assert!((s.force_n[0] + 8.0).abs() < 1e-5, "{scale}: {s:?}");
+            assert!(
+                (f64::from(s.magnitude_n) - 8.0).abs() < 1e-5,
+                "{scale}: {s:?}"
+            );
+            assert!(s.has(flags::SATURATED) && !s.has(flags::FAULT), "{s:?}");
+        }
+        let mut config = LoopConfig::from_config(&Config::default());
+        config.device_map[2][0] = f64::NAN;
+        let mut tick = HapticTick::new(config);
+        let s = run(&mut tick, Some(threat(0.9, 0.0, 0)), T0, 100);
+        assert_eq!((s.force_n, s.magnitude_n), ([0.0; 3], 0.0));
+        assert!(s.has(flags::FAULT), "{s:?}");
     }
 }
