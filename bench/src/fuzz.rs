@@ -11,6 +11,7 @@
 //! - random: bytes from a uniform, a zero-heavy or a delimiter-free (overlong)
 //!   distribution.
 
+use hapticd::sim::rng::SplitMix64;
 use ipc_types::wire::{
     Ack, AckResult, Command, CommandKind, DecodeStats, Decoder, FirmwareVersion, GroupCount,
     MAX_FRAME_LEN, Message, Pong, RangeFrame, Status, encode_message,
@@ -18,33 +19,25 @@ use ipc_types::wire::{
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::Instant;
 
-/// A small, fast, seeded generator (xorshift64*), so a run can be repeated exactly.
+/// The fuzz's draws, on the workspace's one seeded generator
+/// ([`SplitMix64`](hapticd::sim::rng::SplitMix64)), so a run can be repeated exactly.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(SplitMix64);
 
 impl Rng {
-    /// A generator from `seed` (0 is replaced).
+    /// A generator from `seed`.
     pub fn new(seed: u64) -> Self {
-        Self(seed.max(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+        Self(SplitMix64::new(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        self.0.next_u64()
     }
 
     /// Uniform in `0..n` (0 when `n` is 0).
     pub fn below(&mut self, n: u64) -> u64 {
-        if n == 0 {
-            0
-        } else {
-            ((u128::from(self.next_u64()) * u128::from(n)) >> 64) as u64
-        }
+        self.0.below(n)
     }
 
     fn usize_below(&mut self, n: usize) -> usize {

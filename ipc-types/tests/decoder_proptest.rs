@@ -18,8 +18,9 @@ use ipc_types::wire::{
     GroupCount, MAX_ENCODED_LEN, MAX_FRAME_LEN, MAX_PAYLOAD_LEN, Message, Pong, RangeFrame,
     SENSOR_MASK_ALL, Status, encode_message,
 };
+use proptest::prelude::Rng as _;
 use proptest::prelude::*;
-use proptest::test_runner::FileFailurePersistence;
+use proptest::test_runner::{FileFailurePersistence, RngAlgorithm, TestRng};
 
 /// `cases` cases; a failing case is saved in `tests/decoder_proptest.regressions`
 /// and replayed first on the next run (the default location needs a `lib.rs`
@@ -31,20 +32,24 @@ fn config(cases: u32) -> ProptestConfig {
     }
 }
 
-/// SplitMix64: a few lines, good enough for test bytes.
-struct Rng(u64);
+/// The bytes of a random segment from its seed, by proptest's own seeded ChaCha
+/// generator: ipc-types is a leaf crate and does not reach the daemon's SplitMix64.
+struct Rng(TestRng);
 
 impl Rng {
+    fn new(seed: u64) -> Self {
+        let bytes: Vec<u8> = std::iter::repeat_n(seed.to_le_bytes(), 4)
+            .flatten()
+            .collect();
+        Self(TestRng::from_seed(RngAlgorithm::ChaCha, &bytes))
+    }
+
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
+        self.0.random_range(0..n)
     }
 }
 
@@ -179,7 +184,7 @@ impl Segment {
                 len,
                 zero_every,
             } => {
-                let mut rng = Rng(*seed);
+                let mut rng = Rng::new(*seed);
                 (0..*len)
                     .map(|_| {
                         let byte = rng.next() as u8;
@@ -198,7 +203,7 @@ impl Segment {
             }
             Segment::Flipped { message, seed } => {
                 let mut frame = encode(message);
-                let mut rng = Rng(*seed);
+                let mut rng = Rng::new(*seed);
                 let mut bits: Vec<usize> = (0..=rng.below(3))
                     .map(|_| rng.below(8 * frame.len()))
                     .collect();
@@ -211,7 +216,7 @@ impl Segment {
             }
             Segment::Spliced { message, seed } => {
                 let mut frame = encode(message);
-                let mut rng = Rng(*seed);
+                let mut rng = Rng::new(*seed);
                 let at = rng.below(frame.len() - 1);
                 if rng.below(2) == 0 {
                     frame.insert(at, rng.next() as u8 | 1);
@@ -221,7 +226,7 @@ impl Segment {
                 frame
             }
             Segment::Overlong { seed, len } => {
-                let mut rng = Rng(*seed);
+                let mut rng = Rng::new(*seed);
                 (0..*len).map(|_| (rng.next() as u8).max(1)).collect()
             }
             Segment::Zeros(n) => vec![0; *n],
@@ -261,7 +266,7 @@ proptest! {
         // Feed the stream in chunks of random sizes, as reads from a port come.
         let mut decoder = Decoder::new();
         let mut outcomes = Vec::new();
-        let mut rng = Rng(chunk_seed);
+        let mut rng = Rng::new(chunk_seed);
         let mut rest = &stream[..];
         while !rest.is_empty() {
             let (chunk, tail) = rest.split_at((1 + rng.below(2 * MAX_FRAME_LEN)).min(rest.len()));

@@ -344,14 +344,12 @@ mod tests {
 
     #[test]
     fn any_bytes_are_counted_never_a_panic() {
-        // SplitMix64, so the bytes are the same on every run.
-        let mut state = 0x1234_5678_u64;
+        // Seeded, so the bytes are the same on every run.
+        let mut rng = crate::sim::rng::SplitMix64::new(0x1234_5678);
         let bytes: Vec<u8> = (0..20_000)
             .map(|_| {
-                state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let z = (state ^ (state >> 31)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
                 // Plenty of delimiters, so many short frames.
-                let b = (z >> 56) as u8;
+                let b = (rng.next_u64() >> 56) as u8;
                 if b < 24 { 0 } else { b }
             })
             .collect();

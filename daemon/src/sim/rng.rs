@@ -1,6 +1,7 @@
-//! The simulator's own random numbers: SplitMix64, seeded from `sim.seed`, so a run is
-//! the same on every machine and every time, with no dependency on a crate's
-//! algorithm choices.
+//! The workspace's one seeded generator: SplitMix64. The simulator seeds it from
+//! `sim.seed`, so a run is the same on every machine and every time, with no
+//! dependency on a crate's algorithm choices; the tests and the bench's decoder fuzz
+//! draw their reproducible cases from it too.
 
 /// A small, fast, seeded generator (SplitMix64, Steele, Lea and Flood 2014).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -19,6 +20,12 @@ impl SplitMix64 {
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^ (z >> 31)
+    }
+
+    /// Uniform in `0..n` (0 when `n` is 0), by the multiply-shift of Lemire (2019),
+    /// which needs no division and no retry.
+    pub fn below(&mut self, n: u64) -> u64 {
+        ((u128::from(self.next_u64()) * u128::from(n)) >> 64) as u64
     }
 
     /// Uniform in [0, 1), with 53 random bits.
@@ -48,6 +55,26 @@ mod tests {
             assert_eq!(a.next_u64(), b.next_u64());
         }
         assert_ne!(SplitMix64::new(1).next_u64(), SplitMix64::new(2).next_u64());
+    }
+
+    #[test]
+    fn first_output_is_the_reference_value() {
+        // The first output for seed 0 of the reference implementation
+        // (Vigna's splitmix64.c), so the folding into one generator changed nothing.
+        assert_eq!(SplitMix64::new(0).next_u64(), 0xE220_A839_7B1D_CDAF);
+    }
+
+    #[test]
+    fn below_stays_below_and_reaches_every_value() {
+        let mut r = SplitMix64::new(3);
+        let mut seen = [false; 7];
+        for _ in 0..1_000 {
+            let x = r.below(7);
+            assert!(x < 7);
+            seen[x as usize] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+        assert_eq!(r.below(0), 0);
     }
 
     #[test]
