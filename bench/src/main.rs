@@ -7,44 +7,17 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use hapticd::telemetry::heap_count::{CountingAllocator, heap_ops};
 use hapticd_bench::child::{self, Poll};
 use hapticd_bench::report::{self, Facts, Row, RunInfo, Section};
 use hapticd_bench::{Ctx, cost, fuzz, jitter, latency, processing, progress, scene, shm_udp, soak};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 /// Counts this thread's heap operations, for the haptic tick's row.
-struct Counting;
-
-thread_local! {
-    static HEAP_OPS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = HEAP_OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = HEAP_OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, size: usize) -> *mut u8 {
-        let _ = HEAP_OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn heap_ops() -> u64 {
-    HEAP_OPS.with(Cell::get)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[derive(Parser)]
 #[command(

@@ -2,67 +2,18 @@
 //! §14): a counting global allocator watches `LoopRecorder::record` and `poll`,
 //! swaps included, over 10,000 ticks after warm-up.
 //!
-//! Each thread counts only its own heap operations, and only while it is "armed", so
-//! the test harness, the reporter thread and the other tests do not disturb a count.
+//! Each thread counts only its own heap operations, so the test harness, the reporter
+//! thread and the other tests do not disturb a count.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use hapticd::telemetry::heap_count::{CountingAllocator, heap_ops_in};
 use hapticd::telemetry::{LoopRecorder, Metric, SharedRecorder, exchange};
 
-struct Counting;
-
-thread_local! {
-    // Const-initialised with no destructor: using them never allocates.
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static HEAP_OPS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count_if_armed() {
-    if ARMED.with(Cell::get) {
-        HEAP_OPS.with(|n| n.set(n.get() + 1));
-    }
-}
-
-// SAFETY: forwards every call to the system allocator unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_if_armed();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count_if_armed();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_if_armed();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // Freeing is a heap operation too (it may take the allocator's lock).
-        count_if_armed();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Heap operations made by `f` on this thread.
-fn heap_ops_in(f: impl FnOnce()) -> u64 {
-    let before = HEAP_OPS.with(Cell::get);
-    ARMED.with(|a| a.set(true));
-    f();
-    ARMED.with(|a| a.set(false));
-    HEAP_OPS.with(Cell::get) - before
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// One tick's telemetry work, as the loop does it.
 fn tick(rec: &mut LoopRecorder, i: u64) {

@@ -5,36 +5,12 @@
 use hapticd::collision::threat::Threat;
 use hapticd::config::{Config, LawKind};
 use hapticd::haptics::tick::{HapticTick, LoopConfig, Snapshot};
+use hapticd::telemetry::heap_count::{CountingAllocator, heap_ops};
 use ipc_types::force::ForceSample;
 use nalgebra::{Point2, Vector2};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    /// Heap operations of this thread; other test threads do not count.
-    static OPS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, size: usize) -> *mut u8 {
-        let _ = OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 const MS: u64 = 1_000_000;
 
@@ -90,7 +66,7 @@ fn ten_thousand_ticks_allocate_nothing() {
     for k in 0..100 {
         tick.tick(t0 + k * MS, 1e-3, &snapshot(k), &mut sample);
     }
-    let before = OPS.with(Cell::get);
+    let before = heap_ops();
     let mut forces = 0.0;
     for k in 100..10_100 {
         if k == 3_000 {
@@ -99,7 +75,7 @@ fn ten_thousand_ticks_allocate_nothing() {
         tick.tick(t0 + k * MS, 1e-3, &snapshot(k), &mut sample);
         forces += f64::from(sample.magnitude_n);
     }
-    let after = OPS.with(Cell::get);
+    let after = heap_ops();
     assert_eq!(after - before, 0, "heap operations during 10,000 ticks");
     // The ticks did real work: forces were produced.
     assert!(forces > 1_000.0, "{forces}");
@@ -108,8 +84,8 @@ fn ten_thousand_ticks_allocate_nothing() {
 
 #[test]
 fn the_counter_counts() {
-    let before = OPS.with(Cell::get);
+    let before = heap_ops();
     let v = std::hint::black_box(vec![1u8; 16]);
     drop(v);
-    assert!(OPS.with(Cell::get) - before >= 2);
+    assert!(heap_ops() - before >= 2);
 }

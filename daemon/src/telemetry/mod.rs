@@ -7,6 +7,7 @@
 
 pub mod counters;
 pub mod exchange;
+pub mod heap_count;
 pub mod hgrm;
 pub mod histograms;
 pub mod report;
