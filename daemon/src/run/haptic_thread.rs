@@ -1,4 +1,5 @@
-//! The 1 kHz haptic loop's thread (SPEC §8.3): real-time setup, then on every period
+//! The 1 kHz haptic loop's thread (SPEC §8.3): real-time setup, the start barrier
+//! (the first tick waits until every thread of the daemon is set up), then on every period
 //! an absolute-deadline sleep, the tick, and one `ForceSample` published on
 //! `<prefix>/force`. Missed periods are skipped and counted. Nothing after the setup
 //! logs; the tick itself neither allocates nor locks.
@@ -8,13 +9,19 @@ use crate::haptics::tick::{HapticTick, LoopConfig, Snapshot};
 use crate::ipc::{Ipc, IpcError, Preloaned};
 use crate::record::{Entry, RecordTx};
 use crate::rt;
+use crate::run::start_gate::{Opened, StartGate};
 use crate::telemetry::{Counters, LoopRecorder, Metric};
 use crate::time::monotonic_ns;
 use crossbeam_channel::Receiver;
 use ipc_types::force::ForceSample;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 use triple_buffer::Output;
+
+/// Longest wait at the start barrier for the other threads' setup; then the loop
+/// starts anyway, with one warning, so the driver is never kept without a force.
+const START_PATIENCE: Duration = Duration::from_secs(5);
 
 /// Everything the thread needs, moved into it.
 pub struct HapticThread {
@@ -33,6 +40,8 @@ pub struct HapticThread {
     /// Where to record the published samples (`--record`); a lock-free, non-allocating
     /// hand-over to the writer thread.
     pub record: Option<RecordTx>,
+    /// The start barrier: the first tick waits until every thread is set up.
+    pub start: StartGate,
 }
 
 /// Asks for what `[rt]` wants; each refusal gets one warning and the loop runs on.
@@ -90,6 +99,13 @@ impl HapticThread {
             grant.memory_locked,
             grant.pinned
         );
+        match self.start.wait(&self.shutdown, START_PATIENCE) {
+            Opened::AllReady => {}
+            Opened::Shutdown => return Ok(self.recorder),
+            Opened::TimedOut { pending } => tracing::warn!(
+                "{pending} threads still setting up after {START_PATIENCE:?}; the haptic loop starts anyway"
+            ),
+        }
         let period = self.config.rt.period_ns();
         let mut tick = HapticTick::new(LoopConfig::from_config(&self.config));
         let mut sample = ForceSample::default();

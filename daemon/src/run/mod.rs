@@ -7,6 +7,7 @@ pub mod haptic_thread;
 pub mod perception_thread;
 pub mod reload;
 pub mod sim_thread;
+pub mod start_gate;
 pub mod twist_thread;
 
 use crate::cli::check_config::{EXIT_INVALID_CONFIG, report};
@@ -203,6 +204,9 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
     let (loop_reload_tx, loop_reload_rx) = crossbeam_channel::bounded(4);
     let (perception_reload_tx, perception_reload_rx) = crossbeam_channel::bounded(4);
     let (handoff_in, handoff_out) = triple_buffer::triple_buffer(&Snapshot::default());
+    // The loop's first tick waits until every thread below has opened its services.
+    let start = start_gate::StartGate::new();
+    let mut report_ready = start.ready();
 
     let ingest = match config.source.ranges {
         RangeSource::Serial => spawn_ingest(
@@ -219,6 +223,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
                 frames: frames_tx,
                 counters: Arc::clone(&counters),
                 shutdown: Arc::clone(&shutdown),
+                ready: start.ready(),
             };
             let stop = Arc::clone(&shutdown);
             std::thread::Builder::new()
@@ -239,6 +244,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         config: config.clone(),
         twists: twists_tx,
         shutdown: Arc::clone(&shutdown),
+        ready: start.ready(),
     };
     let twist = std::thread::Builder::new()
         .name("hapticd-twist".into())
@@ -256,6 +262,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         counters: Arc::clone(&counters),
         shutdown: Arc::clone(&shutdown),
         record: record.clone(),
+        ready: start.ready(),
     };
     let perception = std::thread::Builder::new()
         .name("hapticd-perception".into())
@@ -274,6 +281,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         counters: Arc::clone(&counters),
         shutdown: Arc::clone(&shutdown),
         record,
+        start,
     };
     let haptic = std::thread::Builder::new()
         .name("hapticd-loop".into())
@@ -306,6 +314,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
                 if let Err(e) = &stats {
                     tracing::warn!("no {prefix}/stats: {e}");
                 }
+                report_ready.signal();
                 reporter.run(&stop, |snapshot| {
                     if let Ok((_, publisher)) = &stats {
                         let _ = publish(publisher, loop_stats(snapshot));

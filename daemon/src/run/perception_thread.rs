@@ -12,6 +12,7 @@ use crate::ipc::{Ipc, IpcError, publish};
 use crate::perception::Perception;
 use crate::perception::stage::PerceptionStage;
 use crate::record::{Entry, RecordTx};
+use crate::run::start_gate::Ready;
 use crate::telemetry::{Counters, Metric, SharedRecorder};
 use crate::time::monotonic_ns;
 use crossbeam_channel::{Receiver, select};
@@ -44,6 +45,8 @@ pub struct PerceptionThread {
     pub shutdown: Arc<AtomicBool>,
     /// Where to record inputs and evaluations (`--record`).
     pub record: Option<RecordTx>,
+    /// Signalled once the publisher is open (the haptic loop's start barrier).
+    pub ready: Ready,
 }
 
 fn obstacle_set(p: &Perception, seq: u64, now: u64, range_seq: u32) -> ObstacleSet {
@@ -85,6 +88,7 @@ impl PerceptionThread {
             "hapticd-perception",
         )?;
         let obstacles = ipc.obstacles_publisher()?;
+        self.ready.signal();
         let mut stage = PerceptionStage::new(&self.config);
         let mut pending_frames = [0u64; 16];
         let mut evaluations = 0u64;

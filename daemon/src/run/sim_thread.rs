@@ -12,6 +12,7 @@ use crate::config::{Config, TwistSource};
 use crate::ingest::IngestEvent;
 use crate::ipc::{Ipc, IpcError, receive_newest};
 use crate::rt::sleep_until;
+use crate::run::start_gate::Ready;
 use crate::sim::operator::Operator;
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
@@ -60,11 +61,13 @@ pub struct SimThread {
     pub counters: Arc<Counters>,
     /// Set to stop.
     pub shutdown: Arc<AtomicBool>,
+    /// Signalled once the ports are open (the haptic loop's start barrier).
+    pub ready: Ready,
 }
 
 impl SimThread {
     /// Runs the simulator until shutdown.
-    pub fn run(self) -> Result<(), SimSourceError> {
+    pub fn run(mut self) -> Result<(), SimSourceError> {
         let scenario = Scenario::from_config(&self.config.sim)?;
         let ipc = Ipc::open(
             &self.config.ipc.prefix,
@@ -76,6 +79,7 @@ impl SimThread {
             TwistSource::Sim => (Some(ipc.force_subscriber()?), None),
             TwistSource::Ipc => (None, Some(ipc.twist_subscriber()?)),
         };
+        self.ready.signal();
         tracing::info!(
             "simulator: scenario {} ({}), twist from {:?}",
             scenario.name,

@@ -9,6 +9,7 @@
 use crate::collision::Twist;
 use crate::config::Config;
 use crate::ipc::{Ipc, IpcError};
+use crate::run::start_gate::Ready;
 use crate::time::monotonic_ns;
 use crossbeam_channel::Sender;
 use std::sync::Arc;
@@ -37,17 +38,20 @@ pub struct TwistThread {
     pub twists: Sender<Received>,
     /// Set to stop.
     pub shutdown: Arc<AtomicBool>,
+    /// Signalled once the subscriber is open (the haptic loop's start barrier).
+    pub ready: Ready,
 }
 
 impl TwistThread {
     /// Runs until shutdown or until the perception thread is gone.
-    pub fn run(self) -> Result<(), IpcError> {
+    pub fn run(mut self) -> Result<(), IpcError> {
         let ipc = Ipc::open(
             &self.config.ipc.prefix,
             &self.config.ipc.domain,
             "hapticd-twist",
         )?;
         let input = ipc.twist_in()?;
+        self.ready.signal();
         let mut timeout = FALLBACK;
         while !self.shutdown.load(Ordering::Relaxed) {
             let (twist, notified) = input.wait(timeout)?;
