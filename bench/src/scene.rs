@@ -42,8 +42,20 @@ pub struct Pty {
 }
 
 impl Pty {
-    /// A new pair.
+    /// A new pair whose master never blocks: a writer never hangs (holding its lock)
+    /// on a terminal that nobody reads; a full buffer loses the frame, as a real link
+    /// would.
     pub fn open() -> Result<Self> {
+        Self::open_with(false)
+    }
+
+    /// A new pair whose master blocks, for a reader that waits for what the daemon
+    /// writes (the end-to-end tests read its commands to the firmware).
+    pub fn open_blocking() -> Result<Self> {
+        Self::open_with(true)
+    }
+
+    fn open_with(blocking: bool) -> Result<Self> {
         // SAFETY: posix_openpt returns a new descriptor or -1.
         let fd = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY | libc::O_CLOEXEC) };
         if fd < 0 {
@@ -51,12 +63,12 @@ impl Pty {
         }
         // SAFETY: the descriptor was just returned and is owned here.
         let master = unsafe { std::fs::File::from_raw_fd(fd) };
-        // Non-blocking, so a writer never hangs (holding its lock) on a terminal that
-        // nobody reads; a full buffer loses the frame, as a real link would.
-        // SAFETY: plain FFI on our descriptor.
-        unsafe {
-            let flags = libc::fcntl(fd, libc::F_GETFL);
-            libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK);
+        if !blocking {
+            // SAFETY: plain FFI on our descriptor.
+            unsafe {
+                let flags = libc::fcntl(fd, libc::F_GETFL);
+                libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK);
+            }
         }
         let mut buf = [0 as libc::c_char; 128];
         // SAFETY: plain FFI on our descriptor; ptsname_r NUL-terminates the buffer.
@@ -71,6 +83,7 @@ impl Pty {
                 .to_string_lossy()
                 .into_owned()
         };
+        // std opens with O_CLOEXEC.
         let slave: OwnedFd = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
@@ -78,6 +91,7 @@ impl Pty {
             .open(&path)
             .with_context(|| format!("open {path}"))?
             .into();
+        // Raw mode, so no byte of a frame is translated or echoed.
         // SAFETY: a zeroed termios is filled by tcgetattr before use.
         unsafe {
             let mut t: libc::termios = std::mem::zeroed();
@@ -130,6 +144,11 @@ impl Lines {
             }
         });
         Self { rx, seen }
+    }
+
+    /// The next line, or `None` when the stream ended or nothing came within `within`.
+    pub fn next(&self, within: Duration) -> Option<String> {
+        self.rx.recv_timeout(within).ok()
     }
 
     /// Waits up to `within` for a line that satisfies `pred`.
@@ -274,19 +293,7 @@ impl Scene {
 
     /// Starts `hapticd run --config CONFIG ARGS`.
     pub fn daemon(&self, config: &Path, args: &[&str]) -> Result<Daemon> {
-        let mut child = Command::new(&self.hapticd)
-            .arg("run")
-            .arg("--config")
-            .arg(config)
-            .args(args)
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .with_context(|| format!("start {} run", self.hapticd.display()))?;
-        let log = Lines::gather(child.stderr.take().context("stderr")?);
-        let out = Lines::gather(child.stdout.take().context("stdout")?);
+        let (child, log, out) = spawn_run(&self.hapticd, config, args)?;
         Ok(Daemon {
             child: Some(child),
             log,
@@ -296,22 +303,40 @@ impl Scene {
 
     /// The command line of `hapticd listen --jsonl` on this scene's services.
     pub fn listen_command(&self, timeout_s: f64) -> Command {
-        let mut c = Command::new(&self.hapticd);
-        c.args([
-            "listen",
-            "--jsonl",
-            "--prefix",
-            &self.prefix,
-            "--domain",
-            &self.domain,
-        ])
+        listen_command(&self.hapticd, &self.prefix, &self.domain, timeout_s)
+    }
+}
+
+/// Starts `hapticd run --config CONFIG ARGS` from `hapticd`, logging at info; returns
+/// the child and the gathered lines of its stderr (the log) and stdout (the summary).
+pub fn spawn_run(hapticd: &Path, config: &Path, args: &[&str]) -> Result<(Child, Lines, Lines)> {
+    let mut child = Command::new(hapticd)
+        .arg("run")
+        .arg("--config")
+        .arg(config)
+        .args(args)
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("start {} run", hapticd.display()))?;
+    let log = Lines::gather(child.stderr.take().context("stderr")?);
+    let out = Lines::gather(child.stdout.take().context("stdout")?);
+    Ok((child, log, out))
+}
+
+/// The command line of `hapticd listen --jsonl` on the services of `prefix` in
+/// `domain`, with a watchdog of `timeout_s`.
+pub fn listen_command(hapticd: &Path, prefix: &str, domain: &str, timeout_s: f64) -> Command {
+    let mut c = Command::new(hapticd);
+    c.args(["listen", "--jsonl", "--prefix", prefix, "--domain", domain])
         .arg("--timeout")
         .arg(timeout_s.to_string())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-        c
-    }
+    c
 }
 
 impl Drop for Scene {

@@ -4,12 +4,11 @@
 
 use super::hapticd_bin;
 use hapticd::ipc::Ipc;
+use hapticd_bench::scene;
 use ipc_types::twist::TwistSample;
-use std::io::{BufRead, BufReader, Write};
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-use std::os::unix::fs::OpenOptionsExt;
+use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant};
@@ -17,79 +16,30 @@ use std::time::{Duration, Instant};
 /// Longest a test waits for anything before it fails.
 pub const PATIENCE: Duration = Duration::from_secs(30);
 
-/// A unique name for this test's services, domain and files.
-pub fn unique(tag: &str) -> String {
-    static N: AtomicU64 = AtomicU64::new(0);
-    format!(
-        "{tag}{}x{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
+pub use hapticd_bench::scene::unique;
 
-/// The master side of a pseudo-terminal; the daemon opens the slave by its path.
+/// The master side of a pseudo-terminal in raw mode, blocking (a test reads the
+/// daemon's commands from it); the daemon opens the slave by its path. The bench's
+/// [`Pty`](hapticd_bench::scene::Pty), with a failure to make one a test failure.
 pub struct Pty {
-    master: std::fs::File,
-    _slave: OwnedFd,
+    inner: scene::Pty,
     /// The slave's path, `/dev/pts/N`.
     pub path: PathBuf,
 }
 
 impl Pty {
-    /// A new pseudo-terminal pair in raw mode. Both ends are close-on-exec: tests
-    /// start child processes in parallel, and a daemon that inherited a master would
-    /// keep the terminal alive after the test closed it.
+    /// A new pseudo-terminal pair; both ends are close-on-exec.
     pub fn open() -> Self {
-        // SAFETY: posix_openpt returns a new descriptor or -1.
-        let master = unsafe { libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY | libc::O_CLOEXEC) };
-        assert!(
-            master >= 0,
-            "posix_openpt: {}",
-            std::io::Error::last_os_error()
-        );
-        // SAFETY: the descriptor was just returned and is owned here.
-        let master = unsafe { std::fs::File::from_raw_fd(master) };
-        let mut buf = [0 as libc::c_char; 128];
-        // SAFETY: plain FFI on our descriptor; the buffer is large enough for a
-        // /dev/pts path and ptsname_r NUL-terminates it.
-        let path = unsafe {
-            assert_eq!(libc::grantpt(master.as_raw_fd()), 0, "grantpt");
-            assert_eq!(libc::unlockpt(master.as_raw_fd()), 0, "unlockpt");
-            assert_eq!(
-                libc::ptsname_r(master.as_raw_fd(), buf.as_mut_ptr(), buf.len()),
-                0,
-                "ptsname_r"
-            );
-            std::ffi::CStr::from_ptr(buf.as_ptr())
-                .to_string_lossy()
-                .into_owned()
-        };
-        // std opens with O_CLOEXEC.
-        let slave: OwnedFd = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .custom_flags(libc::O_NOCTTY)
-            .open(&path)
-            .expect("open the pty slave")
-            .into();
-        // Raw mode, so no byte of a frame is translated or echoed.
-        // SAFETY: a zeroed termios is filled by tcgetattr before use.
-        unsafe {
-            let mut t: libc::termios = std::mem::zeroed();
-            libc::tcgetattr(slave.as_raw_fd(), &mut t);
-            libc::cfmakeraw(&mut t);
-            libc::tcsetattr(slave.as_raw_fd(), libc::TCSANOW, &t);
-        }
+        let inner = scene::Pty::open_blocking().expect("a pseudo-terminal");
         Self {
-            master,
-            _slave: slave,
-            path: PathBuf::from(path),
+            path: inner.path.clone(),
+            inner,
         }
     }
 
     /// A handle to write to the master side from another thread.
     pub fn writer(&self) -> std::fs::File {
-        self.master.try_clone().expect("dup the pty master")
+        self.inner.writer().expect("dup the pty master")
     }
 }
 
@@ -214,49 +164,35 @@ impl Drop for TwistSource {
     }
 }
 
-/// Lines of a child's output, gathered by a thread.
+/// Lines of a child's output, gathered by a thread (the bench's
+/// [`Lines`](hapticd_bench::scene::Lines), with a wait that fails the test).
 pub struct Lines {
-    rx: mpsc::Receiver<String>,
+    inner: scene::Lines,
     /// Every line seen so far.
     pub seen: Arc<Mutex<Vec<String>>>,
 }
 
 impl Lines {
-    fn gather(stream: impl std::io::Read + Send + 'static) -> Self {
-        let (tx, rx) = mpsc::channel();
-        let seen = Arc::new(Mutex::new(Vec::new()));
-        let s = Arc::clone(&seen);
-        std::thread::spawn(move || {
-            for line in BufReader::new(stream).lines() {
-                let Ok(line) = line else { return };
-                s.lock().unwrap().push(line.clone());
-                if tx.send(line).is_err() {
-                    return;
-                }
-            }
-        });
-        Self { rx, seen }
+    fn of(inner: scene::Lines) -> Self {
+        Self {
+            seen: Arc::clone(&inner.seen),
+            inner,
+        }
     }
 
     /// The next line, or `None` when the stream ended or nothing came in time.
     pub fn next(&self, within: Duration) -> Option<String> {
-        self.rx.recv_timeout(within).ok()
+        self.inner.next(within)
     }
 
     /// Waits for a line that satisfies `pred` and returns it.
     pub fn wait_for(&self, what: &str, pred: impl Fn(&str) -> bool) -> String {
-        let until = Instant::now() + PATIENCE;
-        while Instant::now() < until {
-            if let Some(line) = self.next(Duration::from_millis(200))
-                && pred(&line)
-            {
-                return line;
-            }
-        }
-        panic!(
-            "no line {what} within {PATIENCE:?}; saw:\n{}",
-            self.seen.lock().unwrap().join("\n")
-        );
+        self.inner.wait_for(PATIENCE, pred).unwrap_or_else(|| {
+            panic!(
+                "no line {what} within {PATIENCE:?}; saw:\n{}",
+                self.inner.all().join("\n")
+            )
+        })
     }
 }
 
@@ -311,46 +247,23 @@ impl Scene {
 
     /// Starts `hapticd run` on `config` with `args` added.
     pub fn daemon(&self, config: &Path, args: &[&str]) -> Daemon {
-        let mut child = Command::new(hapticd_bin())
-            .arg("run")
-            .arg("--config")
-            .arg(config)
-            .args(args)
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("hapticd run starts");
-        let log = Lines::gather(child.stderr.take().unwrap());
-        let out = Lines::gather(child.stdout.take().unwrap());
+        let (child, log, out) =
+            scene::spawn_run(&hapticd_bin(), config, args).expect("hapticd run starts");
         Daemon {
             child: Some(child),
-            log,
-            out,
+            log: Lines::of(log),
+            out: Lines::of(out),
             config: config.to_owned(),
         }
     }
 
     /// Starts `hapticd listen --jsonl` on this scene's services.
     pub fn listener(&self, timeout_s: f64) -> Listener {
-        let mut child = Command::new(hapticd_bin())
-            .args([
-                "listen",
-                "--jsonl",
-                "--prefix",
-                &self.prefix,
-                "--domain",
-                &self.domain,
-            ])
-            .arg("--timeout")
-            .arg(timeout_s.to_string())
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("hapticd listen starts");
-        let lines = Lines::gather(child.stdout.take().unwrap());
+        let mut child =
+            scene::listen_command(&hapticd_bin(), &self.prefix, &self.domain, timeout_s)
+                .spawn()
+                .expect("hapticd listen starts");
+        let lines = Lines::of(scene::Lines::gather(child.stdout.take().unwrap()));
         Listener { child, lines }
     }
 }
@@ -358,25 +271,7 @@ impl Scene {
 impl Drop for Scene {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.dir);
-        let mine = format!("{}_", self.domain);
-        for root in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
-            remove_named(root, &mine);
-        }
-    }
-}
-
-fn remove_named(dir: &Path, prefix: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(prefix) {
-            let _ = std::fs::remove_file(&path).or_else(|_| std::fs::remove_dir_all(&path));
-        } else if path.is_dir() {
-            remove_named(&path, prefix);
-        }
+        scene::remove_domain(&self.domain);
     }
 }
 
