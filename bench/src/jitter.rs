@@ -1,23 +1,42 @@
 //! Tick jitter of hapticd's haptic loop against `cyclictest` (Debian `rt-tests`) at
-//! the same SCHED_FIFO priority, interval, duration and CPU pin, interleaved A B A B
-//! (SPEC §14); then the same with `stress-ng` loading the other core. Jitter is the
-//! wake-up lateness, actual − scheduled, for both: hapticd's from its `--hgrm` log
-//! (tag `tick_jitter`), cyclictest's from its JSON histogram.
+//! the same SCHED_FIFO priority, interval and CPU pin, interleaved A B A B (SPEC §14);
+//! then the same with `stress-ng` loading the other core. Jitter is the wake-up
+//! lateness, actual − scheduled, for both: hapticd's from its `--hgrm` log (tag
+//! `tick_jitter`), cyclictest's from its JSON histogram.
+//!
+//! A maximum over a short run is the VM's noise, not a figure (issue 11), so the
+//! rows are counts: wake-ups later than 1, 5 and 10 ms per 10 minutes, each side
+//! against the other, with p99 and p99.9. While each run goes, a tracefs capture
+//! ([`crate::trace`]) watches the loop's CPU and attributes every wake-up later than
+//! 5 ms: the VM (no runnable competitor, the vCPU was not running) or ours (naming
+//! what ran). `/proc/stat` steal is read over each side and condition.
 
 use crate::Ctx;
+use crate::machine::{Steal, StealSpent};
 use crate::report::{Row, Section, times};
 use crate::scene::{DaemonSettings, Scene};
 use crate::source::{Source, SourceKind};
 use crate::stats::{self, Pcts, ratio};
+use crate::trace::{Capture, Stall};
 use anyhow::{Context, Result, bail};
 use hdrhistogram::Histogram;
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
+
+/// The lateness thresholds of the counts (ms).
+pub const LATE_MS: [u64; 3] = [1, 5, 10];
+
+/// Wake-ups later than this are attributed by tracing (ns).
+pub const STALL_NS: u64 = 5_000_000;
+
+/// The `comm` of hapticd's loop thread (`hapticd-loop`) and of cyclictest's.
+const TRACED: [&str; 2] = ["hapticd-loop", "cyclictest"];
 
 /// How long and where.
 #[derive(Debug, Clone, Copy)]
 pub struct Options {
-    /// Seconds per run.
+    /// Seconds per side and condition, split into `rounds` runs.
     pub secs: u32,
     /// Rounds of A B.
     pub rounds: u32,
@@ -25,17 +44,31 @@ pub struct Options {
     pub cpu: usize,
     /// SCHED_FIFO priority of both.
     pub priority: u8,
+    /// Whether to attribute stalls with tracefs (needs root).
+    pub trace: bool,
 }
 
 impl Options {
-    /// The durations of a full or a quick run.
-    pub fn new(quick: bool) -> Self {
+    /// A full run (10 minutes per side and condition, in 10 rounds) or a quick one
+    /// (20 s in 2 rounds); `secs` overrides the duration.
+    pub fn new(quick: bool, secs: Option<u32>) -> Self {
         Self {
-            secs: if quick { 4 } else { 10 },
-            rounds: if quick { 2 } else { 4 },
+            secs: secs.unwrap_or(if quick { 20 } else { 600 }).max(1),
+            rounds: if quick { 2 } else { 10 },
             cpu: 1,
             priority: 80,
+            trace: true,
         }
+    }
+
+    /// Seconds of one run.
+    pub fn run_secs(&self) -> u32 {
+        (self.secs / self.rounds.max(1)).max(1)
+    }
+
+    /// Seconds measured per side and condition.
+    pub fn measured_secs(&self) -> u32 {
+        self.run_secs() * self.rounds.max(1)
     }
 }
 
@@ -48,7 +81,7 @@ pub fn cyclictest_args(o: &Options, json: &std::path::Path) -> Vec<String> {
         "-i".into(),
         "1000".into(),
         "-l".into(),
-        (o.secs * 1000).to_string(),
+        (o.run_secs() * 1000).to_string(),
         "-h".into(),
         "10000".into(),
         "-q".into(),
@@ -57,6 +90,26 @@ pub fn cyclictest_args(o: &Options, json: &std::path::Path) -> Vec<String> {
         "--default-system".into(),
         format!("--json={}", json.display()),
     ]
+}
+
+/// Values in `h` later than `ms` (ns histogram).
+pub fn later_than(h: &Histogram<u64>, ms: u64) -> u64 {
+    let limit = ms * 1_000_000;
+    h.iter_recorded()
+        .filter(|v| h.lowest_equivalent(v.value_iterated_to()) > limit)
+        .map(|v| v.count_at_value())
+        .sum()
+}
+
+/// `count` over `secs`, scaled to 10 minutes.
+pub fn per_10_min(count: u64, secs: u32) -> f64 {
+    count as f64 * 600.0 / f64::from(secs.max(1))
+}
+
+/// Whether a count meets the goal: at most 1.5× cyclictest's (so none when it had
+/// none).
+pub fn count_met(ours: f64, reference: f64) -> bool {
+    ours <= 1.5 * reference
 }
 
 /// cyclictest's histogram (whole µs, truncated) as ns at the middle of each bucket;
@@ -128,7 +181,7 @@ fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<(Histogram<u64>,
     let mut daemon = scene.daemon(&config, &["--hgrm", &hgrm_arg])?;
     ctx.facts.take_loop_line(&daemon.wait_running()?);
     source.start()?;
-    std::thread::sleep(Duration::from_secs(u64::from(o.secs)));
+    std::thread::sleep(Duration::from_secs(u64::from(o.run_secs())));
     let (status, _) = daemon.stop()?;
     drop(source);
     if !status.success() {
@@ -141,7 +194,7 @@ fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<(Histogram<u64>,
             ctx.hapticd.display(),
             o.priority,
             o.cpu,
-            o.secs
+            o.run_secs()
         ),
     ))
 }
@@ -167,11 +220,103 @@ fn stress(o: &Options, total_s: u32) -> Result<(Child, String)> {
     Ok((child, format!("stress-ng {}", args.join(" "))))
 }
 
+/// One side (hapticd or cyclictest) of one condition, summed over its rounds.
+struct Side {
+    hist: Histogram<u64>,
+    steal: StealSpent,
+    stalls: Vec<Stall>,
+    traced: Histogram<u64>,
+}
+
+impl Side {
+    fn new() -> Self {
+        Self {
+            hist: stats::histogram(),
+            steal: StealSpent::default(),
+            stalls: Vec::new(),
+            traced: stats::histogram(),
+        }
+    }
+
+    /// Runs `f` with the steal and, when `trace`, a tracefs capture around it.
+    fn measure(
+        &mut self,
+        o: &Options,
+        trace: &mut Result<(), String>,
+        f: impl FnOnce() -> Result<(Histogram<u64>, String)>,
+    ) -> Result<String> {
+        let capture = match trace {
+            Ok(()) => match Capture::start(o.cpu, other_cpu(o.cpu), &TRACED, STALL_NS) {
+                Ok(c) => Some(c),
+                Err(e) => {
+                    *trace = Err(format!("{e:#}"));
+                    None
+                }
+            },
+            Err(_) => None,
+        };
+        let steal = Steal::start(o.cpu);
+        let result = f();
+        self.steal.add(&steal.since());
+        if let Some(c) = capture {
+            match c.finish() {
+                Ok(r) => {
+                    self.traced
+                        .add(&r.lateness)
+                        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                    self.stalls.extend(r.stalls);
+                    if !r.missing_events.is_empty() && trace.is_ok() {
+                        crate::progress(format!(
+                            "jitter: this kernel lacks the trace events {}",
+                            r.missing_events.join(", ")
+                        ));
+                    }
+                }
+                Err(e) => *trace = Err(format!("{e:#}")),
+            }
+        }
+        let (h, cmd) = result?;
+        self.hist.add(&h).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        Ok(cmd)
+    }
+}
+
+/// Where the trace of every stall is written, one file each.
+fn stalls_dir() -> PathBuf {
+    std::env::temp_dir().join(format!("hapticd-bench-stalls-{}", std::process::id()))
+}
+
+fn save_stalls(side: &str, condition: &str, stalls: &[Stall]) -> Vec<String> {
+    let dir = stalls_dir();
+    let mut out = Vec::new();
+    for (i, s) in stalls.iter().enumerate() {
+        let tag = if condition.contains("stress") {
+            "loaded"
+        } else {
+            "idle"
+        };
+        let path = dir.join(format!("{side}-{tag}-{i}.trace"));
+        let saved = std::fs::create_dir_all(&dir)
+            .and_then(|()| std::fs::write(&path, s.lines.join("\n") + "\n"))
+            .map(|()| format!(" (trace: {})", path.display()))
+            .unwrap_or_default();
+        out.push(format!("{}{saved}", s.describe()));
+    }
+    out
+}
+
 /// Runs both conditions.
 pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
     let mut section = Section {
         title: "Tick jitter against cyclictest".into(),
         ..Section::default()
+    };
+    let mut trace: Result<(), String> = if o.trace {
+        crate::trace::tracefs()
+            .map(|_| ())
+            .map_err(|e| format!("{e:#}"))
+    } else {
+        Err("turned off".into())
     };
     for loaded in [false, true] {
         let condition = if loaded {
@@ -183,13 +328,13 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         let mut stressor = None;
         if loaded {
             // Long enough for every run of this condition; stopped at its end.
-            let total = o.rounds * (2 * o.secs + 10) + 30;
+            let total = o.rounds * (2 * o.run_secs() + 10) + 30;
             let (child, cmd) = stress(&o, total)?;
             section.commands.push(cmd);
             stressor = Some(child);
             std::thread::sleep(Duration::from_secs(1));
         }
-        let (mut ours, mut reference) = (stats::histogram(), stats::histogram());
+        let (mut ours, mut reference) = (Side::new(), Side::new());
         let result = (|| -> Result<()> {
             for round in 0..o.rounds {
                 let scene = Scene::new("jitter", &ctx.hapticd)?;
@@ -197,10 +342,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                     "jitter ({condition}): round {}/{}, cyclictest {} s",
                     round + 1,
                     o.rounds,
-                    o.secs
+                    o.run_secs()
                 ));
-                let (h, cmd) = run_cyclictest(&o, &scene)?;
-                reference.add(&h).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                let cmd = reference.measure(&o, &mut trace, || run_cyclictest(&o, &scene))?;
                 if round == 0 && !loaded {
                     section.commands.push(cmd);
                 }
@@ -208,10 +352,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                     "jitter ({condition}): round {}/{}, hapticd {} s",
                     round + 1,
                     o.rounds,
-                    o.secs
+                    o.run_secs()
                 ));
-                let (h, cmd) = run_hapticd(ctx, &o, &scene)?;
-                ours.add(&h).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                let cmd = ours.measure(&o, &mut trace, || run_hapticd(ctx, &o, &scene))?;
                 if round == 0 && !loaded {
                     section.commands.push(cmd);
                 }
@@ -223,12 +366,12 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             let _ = s.wait();
         }
         result?;
-        let (a, b) = (Pcts::of(&ours), Pcts::of(&reference));
+        let (a, b) = (Pcts::of(&ours.hist), Pcts::of(&reference.hist));
         for (name, x, y, goal) in [
             ("p50", a.p50, b.p50, false),
             ("p99", a.p99, b.p99, true),
             ("p99.9", a.p999, b.p999, true),
-            ("max", a.max, b.max, false),
+            ("max (the VM's noise, not a figure)", a.max, b.max, false),
         ] {
             let figure = format!("tick jitter {name}, {condition}");
             let (ours_s, ref_s) = (
@@ -250,33 +393,137 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                 Row::info(figure, ours_s, ref_s, times(r))
             });
         }
+        let secs = o.measured_secs();
+        for ms in LATE_MS {
+            let (n, m) = (later_than(&ours.hist, ms), later_than(&reference.hist, ms));
+            let (x, y) = (per_10_min(n, secs), per_10_min(m, secs));
+            section.rows.push(Row::new(
+                format!("ticks later than {ms} ms per 10 min, {condition}"),
+                format!("{x:.1} ({n} in {secs} s)"),
+                format!("cyclictest {y:.1} ({m} in {secs} s)"),
+                times(ratio(x, y)),
+                "≤ 1.5× cyclictest",
+                count_met(x, y),
+                "",
+            ));
+        }
+        let mine = ours.stalls.iter().filter(|s| s.verdict.is_ours()).count();
+        let theirs = reference
+            .stalls
+            .iter()
+            .filter(|s| s.verdict.is_ours())
+            .count();
+        let traced = trace.is_ok();
+        section.rows.push(Row::new(
+            format!("stalls over 5 ms that are ours, {condition}"),
+            if traced {
+                format!("{mine} of {}", ours.stalls.len())
+            } else {
+                "not attributed".into()
+            },
+            if traced {
+                format!("cyclictest {theirs} of {}", reference.stalls.len())
+            } else {
+                "—".into()
+            },
+            "—",
+            "none ours, every one traced",
+            traced && mine == 0,
+            match &trace {
+                Ok(()) => "the stalls named in the notes".to_owned(),
+                Err(e) => format!("no tracefs capture: {e}"),
+            },
+        ));
         section.notes.push(format!(
             "{condition}: hapticd {} ticks, p50/p99/p99.9/max {}; cyclictest {} loops, {}. Load \
-             average {load_before} before, {} after (the machine is shared: other processes run too).",
+             average {load_before} before, {} after (the machine is shared: other processes run too). \
+             Hypervisor steal while hapticd ran: {}; while cyclictest ran: {}.",
             a.count,
             a.us(),
             b.count,
             b.us(),
-            crate::machine::loadavg()
+            crate::machine::loadavg(),
+            ours.steal.describe(o.cpu),
+            reference.steal.describe(o.cpu),
         ));
+        if traced {
+            section.notes.push(format!(
+                "{condition}, the kernel's view (tracefs, deadline `hrtimer_start … mode=ABS` \
+                 to `sched_switch` in): hapticd {} wake-ups, {} later than 5 ms; cyclictest {}, {}.",
+                ours.traced.len(),
+                later_than(&ours.traced, 5),
+                reference.traced.len(),
+                later_than(&reference.traced, 5),
+            ));
+            for (side, stalls) in [("hapticd", &ours.stalls), ("cyclictest", &reference.stalls)] {
+                for line in save_stalls(side, condition, stalls).into_iter().take(20) {
+                    section.notes.push(format!("{condition}, stall: {line}"));
+                }
+                if stalls.len() > 20 {
+                    section.notes.push(format!(
+                        "{condition}: {} more {side} stalls, traces in {}",
+                        stalls.len() - 20,
+                        stalls_dir().display()
+                    ));
+                }
+            }
+        }
     }
     section.notes.insert(
         0,
         format!(
-            "A B A B: {} rounds of cyclictest then hapticd, {} s each, per condition. Both at \
+            "A B A B: {} rounds of cyclictest then hapticd, {} s each, per condition ({} s per side \
+             and condition; counts are scaled to 10 minutes). Both at \
              SCHED_FIFO priority {}, 1 ms interval, clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, \
              mlockall, the measuring thread pinned to CPU {}. hapticd runs the whole daemon (fed by \
              the pty at 20 Hz with a twist, publishing every tick), its input threads pinned to \
              CPU {} (`rt.input_cpu`) so the loop has its CPU to itself as cyclictest does; \
              cyclictest only sleeps and measures. cyclictest runs with `--default-system`, so it does not hold \
              /dev/cpu_dma_latency at 0 for itself, and both see the same power management. \
-             cyclictest reports whole µs (truncated): its buckets are taken at their middle (+0.5 µs).",
+             cyclictest reports whole µs (truncated): its buckets are taken at their middle (+0.5 µs). \
+             Stalls: a tracefs instance on CPU {} (sched_switch, sched_wakeup, hard and soft irqs, \
+             the local timer, hrtimer_start; trace clock mono) runs beside each run; a wake-up \
+             more than 5 ms after its deadline is \"ours\" when other tasks or handlers held the CPU \
+             for at least a fifth of the gap (they are named), else \"the VM\": no runnable \
+             competitor, the vCPU was not running.",
             o.rounds,
-            o.secs,
+            o.run_secs(),
+            o.measured_secs(),
             o.priority,
             o.cpu,
-            other_cpu(o.cpu)
+            other_cpu(o.cpu),
+            o.cpu
         ),
     );
     Ok(section)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_are_per_threshold_and_per_10_minutes() {
+        let mut h = stats::histogram();
+        for v in [500_000, 1_200_000, 6_000_000, 12_000_000, 30_000_000] {
+            stats::record(&mut h, v);
+        }
+        assert_eq!(later_than(&h, 1), 4);
+        assert_eq!(later_than(&h, 5), 3);
+        assert_eq!(later_than(&h, 10), 2);
+        assert_eq!(per_10_min(3, 60), 30.0);
+        assert!(count_met(0.0, 0.0), "none against none meets the goal");
+        assert!(count_met(15.0, 10.0) && !count_met(16.0, 10.0));
+        assert!(!count_met(1.0, 0.0));
+    }
+
+    #[test]
+    fn durations_split_into_rounds() {
+        let full = Options::new(false, None);
+        assert_eq!((full.secs, full.rounds, full.run_secs()), (600, 10, 60));
+        let quick = Options::new(true, Some(30));
+        assert_eq!((quick.run_secs(), quick.measured_secs()), (15, 30));
+        let args = cyclictest_args(&quick, std::path::Path::new("/tmp/x.json"));
+        assert_eq!(args[6], "15000", "loops of one run");
+    }
 }

@@ -10,6 +10,8 @@
 //! - [`source`]: what feeds the daemon (today frames written to the pseudo-terminal
 //!   and a twist publisher; the simulator later);
 //! - [`stats`], [`hgrm`], [`procfs`]: histograms, the daemon's interval log, `/proc`;
+//! - [`trace`]: the kernel's tracefs account of each late wake-up, for the jitter's
+//!   stall attribution;
 //! - [`report`], [`machine`]: the rows and the machine facts of `BENCHMARKS.md`.
 //!
 //! The benchmarks: [`jitter`], [`latency`], [`processing`], [`shm_udp`], [`cost`],
@@ -33,6 +35,7 @@ pub mod shm_udp;
 pub mod soak;
 pub mod source;
 pub mod stats;
+pub mod trace;
 
 use hapticd::collision::bearing::Reading;
 use std::path::PathBuf;

@@ -103,8 +103,21 @@ pub fn loadavg() -> String {
 /// CPU time of the whole machine from `/proc/stat`, in clock ticks: (steal, total).
 /// Steal is the time the hypervisor ran something else while a vCPU wanted to run.
 pub fn cpu_ticks() -> (u64, u64) {
-    let stat = read("/proc/stat");
-    let Some(line) = stat.lines().find(|l| l.starts_with("cpu ")) else {
+    stat_ticks(&read("/proc/stat"), "cpu")
+}
+
+/// The same for one CPU (`cpuN` of `/proc/stat`).
+pub fn cpu_ticks_of(cpu: usize) -> (u64, u64) {
+    stat_ticks(&read("/proc/stat"), &format!("cpu{cpu}"))
+}
+
+/// (steal, total) of the line of `/proc/stat` named `name`: user nice system idle
+/// iowait irq softirq steal (guest time is inside user already); (0, 0) without it.
+pub fn stat_ticks(stat: &str, name: &str) -> (u64, u64) {
+    let Some(line) = stat
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(name))
+    else {
         return (0, 0);
     };
     let v: Vec<u64> = line
@@ -113,6 +126,70 @@ pub fn cpu_ticks() -> (u64, u64) {
         .filter_map(|x| x.parse().ok())
         .collect();
     (v.get(7).copied().unwrap_or(0), v.iter().take(8).sum())
+}
+
+/// Steal time over an interval: taken at the start, read at the end.
+#[derive(Debug, Clone, Copy)]
+pub struct Steal {
+    cpu: usize,
+    all: (u64, u64),
+    one: (u64, u64),
+}
+
+/// What [`Steal::since`] measured, in `/proc/stat` clock ticks: (steal, total) of the
+/// whole machine and of the watched CPU. Intervals add up.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StealSpent {
+    /// (steal, total) of all CPUs together.
+    pub all: (u64, u64),
+    /// (steal, total) of the watched CPU.
+    pub cpu: (u64, u64),
+}
+
+impl StealSpent {
+    /// Adds another interval's.
+    pub fn add(&mut self, o: &StealSpent) {
+        self.all = (self.all.0 + o.all.0, self.all.1 + o.all.1);
+        self.cpu = (self.cpu.0 + o.cpu.0, self.cpu.1 + o.cpu.1);
+    }
+
+    /// `N ms (x %) of all CPUs, M ms (y %) of CPU c`.
+    pub fn describe(&self, cpu: usize) -> String {
+        let part = |(s, t): (u64, u64)| {
+            format!(
+                "{:.0} ms ({:.2} %)",
+                s as f64 * ms_per_tick(),
+                100.0 * s as f64 / t.max(1) as f64
+            )
+        };
+        format!(
+            "{} of all CPUs, {} of CPU {cpu}",
+            part(self.all),
+            part(self.cpu)
+        )
+    }
+}
+
+impl Steal {
+    /// Starts watching the machine and CPU `cpu`.
+    pub fn start(cpu: usize) -> Self {
+        Self {
+            cpu,
+            all: cpu_ticks(),
+            one: cpu_ticks_of(cpu),
+        }
+    }
+
+    /// The steal since [`Steal::start`].
+    pub fn since(&self) -> StealSpent {
+        let d = |then: (u64, u64), now: (u64, u64)| {
+            (now.0.saturating_sub(then.0), now.1.saturating_sub(then.1))
+        };
+        StealSpent {
+            all: d(self.all, cpu_ticks()),
+            cpu: d(self.one, cpu_ticks_of(self.cpu)),
+        }
+    }
 }
 
 /// Milliseconds per clock tick of `/proc/stat`.
@@ -152,5 +229,18 @@ impl Disturbance {
             ds as f64 * ms_per_tick(),
             100.0 * ds as f64 / dt as f64
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steal_is_the_eighth_number_of_its_line() {
+        let stat = "cpu  100 0 50 800 10 0 5 35 0 0\ncpu0 50 0 25 400 5 0 2 18 0 0\ncpu1 50 0 25 400 5 0 3 17 0 0\nintr 1";
+        assert_eq!(stat_ticks(stat, "cpu"), (35, 1000));
+        assert_eq!(stat_ticks(stat, "cpu1"), (17, 500));
+        assert_eq!(stat_ticks(stat, "cpu7"), (0, 0));
     }
 }

@@ -30,6 +30,10 @@ struct Cli {
     /// Short durations (a few minutes for `all`); the file says so.
     #[arg(long, global = true)]
     quick: bool,
+    /// Seconds of the jitter benchmark per side (hapticd, cyclictest) and condition
+    /// (idle, loaded), in 10 rounds (2 with --quick); default 600, or 20 with --quick.
+    #[arg(long, global = true)]
+    jitter_secs: Option<u32>,
     /// Seconds of the soak (default 600, or 60 with --quick).
     #[arg(long, global = true)]
     soak_secs: Option<f64>,
@@ -269,6 +273,7 @@ fn main() -> ExitCode {
     let quick = cli.quick;
     let soak_secs = cli.soak_secs.unwrap_or(if quick { 60.0 } else { 600.0 });
     let fuzz_streams = cli.fuzz_streams.unwrap_or(10_000_000);
+    let jitter_secs = cli.jitter_secs;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let command = format!("cargo run -p hapticd-bench --release -- {}", args.join(" "));
     let started = Instant::now();
@@ -280,7 +285,7 @@ fn main() -> ExitCode {
     let benches: Vec<Bench> = vec![
         (
             "jitter",
-            Box::new(|c: &Ctx| jitter::run(c, jitter::Options::new(quick))),
+            Box::new(|c: &Ctx| jitter::run(c, jitter::Options::new(quick, jitter_secs))),
         ),
         (
             "latency",

@@ -165,7 +165,7 @@ pub fn render(run: &RunInfo, facts: &Facts, sections: &[Section]) -> String {
             t,
             "\nThis is a **`--quick` run**: shorter jitter, latency, cost and soak runs (see the \
              durations in the notes), so the tails (p99.9, max) rest on fewer samples. The full \
-             run is `cargo run -p hapticd-bench --release -- all` (jitter 4 × 10 s per side and \
+             run is `cargo run -p hapticd-bench --release -- all` (jitter 10 min per side and \
              condition, soak 10 min, fuzz 10 million streams)."
         );
     }
