@@ -7,44 +7,17 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use hapticd::telemetry::heap_count::{CountingAllocator, heap_ops};
 use hapticd_bench::child::{self, Poll};
 use hapticd_bench::report::{self, Facts, Row, RunInfo, Section};
 use hapticd_bench::{Ctx, cost, fuzz, jitter, latency, processing, progress, scene, shm_udp, soak};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 /// Counts this thread's heap operations, for the haptic tick's row.
-struct Counting;
-
-thread_local! {
-    static HEAP_OPS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = HEAP_OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = HEAP_OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, size: usize) -> *mut u8 {
-        let _ = HEAP_OPS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn heap_ops() -> u64 {
-    HEAP_OPS.with(Cell::get)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[derive(Parser)]
 #[command(
@@ -57,6 +30,10 @@ struct Cli {
     /// Short durations (a few minutes for `all`); the file says so.
     #[arg(long, global = true)]
     quick: bool,
+    /// Seconds of the jitter benchmark per side (hapticd, cyclictest) and condition
+    /// (idle, loaded), in 10 rounds (2 with --quick); default 600, or 20 with --quick.
+    #[arg(long, global = true)]
+    jitter_secs: Option<u32>,
     /// Seconds of the soak (default 600, or 60 with --quick).
     #[arg(long, global = true)]
     soak_secs: Option<f64>,
@@ -296,6 +273,7 @@ fn main() -> ExitCode {
     let quick = cli.quick;
     let soak_secs = cli.soak_secs.unwrap_or(if quick { 60.0 } else { 600.0 });
     let fuzz_streams = cli.fuzz_streams.unwrap_or(10_000_000);
+    let jitter_secs = cli.jitter_secs;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let command = format!("cargo run -p hapticd-bench --release -- {}", args.join(" "));
     let started = Instant::now();
@@ -307,7 +285,7 @@ fn main() -> ExitCode {
     let benches: Vec<Bench> = vec![
         (
             "jitter",
-            Box::new(|c: &Ctx| jitter::run(c, jitter::Options::new(quick))),
+            Box::new(|c: &Ctx| jitter::run(c, jitter::Options::new(quick, jitter_secs))),
         ),
         (
             "latency",
