@@ -3,10 +3,10 @@
 //! free-space trim, its memory is full (every earlier reading the store keeps).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use hapticd::collision::bearing::{BeamModel, Evidence};
-use hapticd::collision::threat::{ObstacleSet, evaluate};
 use hapticd::collision::{CollisionModel, Model, Twist};
 use hapticd::config::{BearingMode, Config, ModelKind};
+use hapticd::perception::bearing::{BeamModel, Evidence};
+use hapticd::perception::threat::{ObstacleSet, evaluate};
 use hapticd::platform::Platform;
 use hapticd_bench::{cluttered_frame, cluttered_history};
 use std::hint::black_box;

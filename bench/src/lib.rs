@@ -34,7 +34,7 @@ pub mod soak;
 pub mod source;
 pub mod stats;
 
-use hapticd::collision::bearing::Reading;
+use hapticd::perception::reading::Reading;
 use std::path::PathBuf;
 
 /// What every benchmark of one invocation shares.

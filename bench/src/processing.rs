@@ -10,10 +10,11 @@ use crate::report::{Row, Section, times};
 use crate::stats::{self, Pcts, ratio};
 use crate::{CLUTTERED_RANGES_M, Ctx};
 use hapticd::collision::Twist;
-use hapticd::collision::threat::Threat;
 use hapticd::config::{BearingMode, Config, ModelKind};
-use hapticd::haptics::tick::{HapticTick, LoopConfig, Snapshot};
+use hapticd::haptics::tick::{HapticTick, LoopConfig};
+use hapticd::perception::snapshot::Snapshot;
 use hapticd::perception::stage::PerceptionStage;
+use hapticd::perception::threat::Threat;
 use hapticd::time::monotonic_ns;
 use ipc_types::force::ForceSample;
 use ipc_types::wire::{

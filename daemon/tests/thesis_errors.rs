@@ -1,11 +1,12 @@
 //! The thesis's three errors (SPEC §7.2, §7.3), each on a scenario where the exact
 //! model, checked against the brute-force sweep, gets it right and the thesis does not.
 
-use hapticd::collision::bearing::{BeamModel, Evidence, Reading};
 use hapticd::collision::exact::ExactModel;
 use hapticd::collision::thesis::ThesisModel;
 use hapticd::collision::{CollisionModel, SweptPath, Twist, sweep};
 use hapticd::config::{BearingMode, Config};
+use hapticd::perception::bearing::{BeamModel, Evidence};
+use hapticd::perception::reading::Reading;
 use hapticd::platform::Platform;
 use nalgebra::Point2;
 

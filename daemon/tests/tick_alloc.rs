@@ -2,9 +2,10 @@
 //! counting global allocator watches 10,000 ticks, across a reload's cross-fade, stale
 //! input and threats coming and going.
 
-use hapticd::collision::threat::Threat;
 use hapticd::config::{Config, LawKind};
-use hapticd::haptics::tick::{HapticTick, LoopConfig, Snapshot};
+use hapticd::haptics::tick::{HapticTick, LoopConfig};
+use hapticd::perception::snapshot::Snapshot;
+use hapticd::perception::threat::Threat;
 use ipc_types::force::ForceSample;
 use nalgebra::{Point2, Vector2};
 use std::alloc::{GlobalAlloc, Layout, System};

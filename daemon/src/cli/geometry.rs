@@ -1,11 +1,12 @@
 //! `hapticd geometry`: query the collision models from the command line (SPEC §12.1).
 //! Each query gives one JSON object; a number that does not exist is `null`.
 
-use crate::collision::bearing::{BeamModel, Evidence, Reading};
 use crate::collision::exact::ExactModel;
 use crate::collision::thesis::{Quadrant, ThesisArea, ThesisModel};
 use crate::collision::{CollisionModel, Model, SweptPath, Twist};
 use crate::config::{BearingMode, Config, ModelKind};
+use crate::perception::bearing::{BeamModel, Evidence};
+use crate::perception::reading::Reading;
 use crate::platform::Platform;
 use nalgebra::Point2;
 use serde_json::{Value, json};

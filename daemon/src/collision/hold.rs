@@ -25,7 +25,6 @@
 
 use super::Assessment;
 use super::Twist;
-use super::threat::Threat;
 
 /// Below this platform speed the twist's direction is taken as noise and the platform
 /// as at rest (m/s).
@@ -130,15 +129,6 @@ impl Judged {
         if self.held {
             a.ttc_s = a.ttc_s.map(|t| real_time(t, self.scale));
             a.approach_speed_mps = a.approach_speed_mps.map(|v| v * self.scale);
-        }
-    }
-
-    /// A threat of the judged twist with the real twist's time and speed, marked held.
-    pub fn real_threat(&self, t: &mut Threat) {
-        if self.held {
-            t.ttc_s = real_time(t.ttc_s, self.scale);
-            t.approach_speed_mps *= self.scale;
-            t.held = true;
         }
     }
 }

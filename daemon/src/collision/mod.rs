@@ -8,9 +8,12 @@
 //! - [`exact`]: the closed-form first contact of the footprint (the default).
 //!
 //! [`sweep`] is the brute-force ground truth the exact model is tested against;
-//! [`bearing`] places a reading in its beam; [`threat`] picks the obstacle the haptics
-//! push back on; [`hold`] keeps what the platform was pushing towards in the path
-//! while it stands still.
+//! [`hold`] says under which twist the path of a platform (nearly) at rest is judged.
+//!
+//! This module is pure path geometry: it knows points and twists, not readings,
+//! obstacles or forces, and imports nothing from `perception` or `haptics` (a test
+//! below holds it to that). Where a reading's obstacle lies and which one is the
+//! threat is `perception`'s business.
 //!
 //! ```
 //! use hapticd::collision::{exact::ExactModel, CollisionModel, SweptPath, Twist};
@@ -23,12 +26,10 @@
 //! assert!((hit.path_length_m.unwrap() - (1.5 - 0.293)).abs() < 1e-12);
 //! ```
 
-pub mod bearing;
 pub mod exact;
 pub mod hold;
 pub mod sweep;
 pub mod thesis;
-pub mod threat;
 
 use crate::config::{Config, ModelKind};
 use crate::platform::Platform;
@@ -160,6 +161,32 @@ impl CollisionModel for Model {
         match self {
             Self::Thesis(m) => AnyPath::Thesis(m.path(twist)),
             Self::Exact(m) => AnyPath::Exact(m.path(twist)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every source file of this module, by name.
+    const SOURCES: [(&str, &str); 5] = [
+        ("mod.rs", include_str!("mod.rs")),
+        ("exact.rs", include_str!("exact.rs")),
+        ("hold.rs", include_str!("hold.rs")),
+        ("sweep.rs", include_str!("sweep.rs")),
+        ("thesis.rs", include_str!("thesis.rs")),
+    ];
+
+    #[test]
+    fn collision_imports_nothing_from_perception_or_haptics() {
+        // Split so that this file's own text does not match.
+        let banned = [
+            concat!("crate::", "perception"),
+            concat!("crate::", "haptics"),
+        ];
+        for (name, text) in SOURCES {
+            for b in banned {
+                assert!(!text.contains(b), "collision/{name} uses {b}");
+            }
         }
     }
 }

@@ -9,28 +9,11 @@
 
 use super::law::Law;
 use super::shaping::{Shaper, device_force};
-use crate::collision::threat::Threat;
 use crate::config::Config;
+use crate::perception::snapshot::Snapshot;
 use crate::platform::Platform;
 use crate::time::secs_to_ns;
 use ipc_types::force::{ForceSample, flags};
-
-/// What the perception stage hands the loop, through a single-slot handoff.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Snapshot {
-    /// The threat of the newest evaluation.
-    pub threat: Option<Threat>,
-    /// When that evaluation was made (ns).
-    pub evaluated_ns: u64,
-    /// Sequence number of the newest range frame.
-    pub frame_seq: u32,
-    /// Arrival of the newest range frame (ns), 0 before the first.
-    pub frame_arrival_ns: u64,
-    /// Receipt of the newest twist (ns), 0 before the first.
-    pub twist_ns: u64,
-    /// Whether the serial link is up.
-    pub link_up: bool,
-}
 
 /// The reloadable settings of the loop, all `Copy`, so a reload reaches the tick
 /// without touching the heap.
@@ -234,7 +217,7 @@ impl HapticTick {
 mod tests {
     use super::*;
     use crate::config::LawKind;
-
+    use crate::perception::threat::Threat;
     use nalgebra::{Point2, Vector2};
 
     const MS: u64 = 1_000_000;

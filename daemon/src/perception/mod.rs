@@ -5,20 +5,25 @@
 //! frame and every twist the obstacles are carried into the current base frame by dead
 //! reckoning and judged again against the path of the current twist.
 
+pub mod bearing;
 pub mod odometry;
+pub mod reading;
+pub mod snapshot;
 pub mod stage;
 pub mod store;
+pub mod threat;
 
-use crate::collision::bearing::{BeamModel, Evidence, Reading};
 use crate::collision::hold::Hold;
-use crate::collision::threat::{ObstacleSet, Threat, evaluate};
 use crate::collision::{CollisionModel, Model, Twist};
 use crate::config::{Config, MAX_SENSORS_IN_RING};
 use crate::platform::Platform;
 use crate::time::secs_to_ns;
+use bearing::{BeamModel, Evidence};
 use ipc_types::wire::RangeFrame;
 use odometry::Odometry;
+use reading::Reading;
 use store::ReadingStore;
+use threat::{ObstacleSet, Threat, evaluate};
 
 /// The perception stage of one daemon.
 #[derive(Debug, Clone)]
@@ -110,10 +115,7 @@ impl Perception {
                 judged.real_assessment(&mut o.assessment);
             }
         }
-        threat.map(|mut t| {
-            judged.real_threat(&mut t);
-            t
-        })
+        threat.map(|t| t.with_real_time(&judged))
     }
 
     /// The obstacles of the last evaluation.

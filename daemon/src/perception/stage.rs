@@ -2,9 +2,9 @@
 //! both drive it: inputs in, the snapshot for the haptic loop out.
 
 use super::Perception;
+use super::snapshot::Snapshot;
 use crate::collision::Twist;
 use crate::config::Config;
-use crate::haptics::tick::Snapshot;
 use ipc_types::wire::RangeFrame;
 
 /// Perception plus what the loop needs to judge staleness.

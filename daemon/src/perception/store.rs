@@ -1,7 +1,7 @@
 //! The latest reading of every sensor, optionally median-filtered, dropped once it is
 //! older than `stale_after` (SPEC §5).
 
-use crate::collision::bearing::Reading;
+use super::reading::Reading;
 use crate::config::{MAX_SENSORS_IN_RING, RangeFilter};
 use ipc_types::wire::{RangeFrame, pulse::pulse_us_to_range_m};
 use nalgebra::Isometry2;

@@ -4,7 +4,8 @@
 use super::FORMAT_VERSION;
 use crate::collision::Twist;
 use crate::config::Config;
-use crate::haptics::tick::{HapticTick, LoopConfig, Snapshot};
+use crate::haptics::tick::{HapticTick, LoopConfig};
+use crate::perception::snapshot::Snapshot;
 use crate::perception::stage::PerceptionStage;
 use ipc_types::force::ForceSample;
 use ipc_types::wire::{Decoder, Message};

@@ -4,8 +4,9 @@
 //! logs; the tick itself neither allocates nor locks.
 
 use crate::config::{Config, RtConfig};
-use crate::haptics::tick::{HapticTick, LoopConfig, Snapshot};
+use crate::haptics::tick::{HapticTick, LoopConfig};
 use crate::ipc::{Ipc, IpcError, Preloaned};
+use crate::perception::snapshot::Snapshot;
 use crate::record::{Entry, RecordTx};
 use crate::rt;
 use crate::telemetry::{Counters, LoopRecorder, Metric};

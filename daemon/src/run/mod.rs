@@ -11,9 +11,10 @@ pub mod twist_thread;
 
 use crate::cli::check_config::{EXIT_INVALID_CONFIG, report};
 use crate::config::{Config, RangeSource};
-use crate::haptics::tick::{LoopConfig, Snapshot};
+use crate::haptics::tick::LoopConfig;
 use crate::ingest::spawn_ingest;
 use crate::ipc::{self, Ipc, publish};
+use crate::perception::snapshot::Snapshot;
 use crate::telemetry::{Counters, HgrmLog, Reporter, SharedRecorder, StatsSnapshot, exchange};
 use crate::time::monotonic_ns;
 use haptic_thread::HapticThread;

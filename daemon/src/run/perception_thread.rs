@@ -6,10 +6,10 @@
 
 use super::twist_thread::Received;
 use crate::config::Config;
-use crate::haptics::tick::Snapshot;
 use crate::ingest::IngestEvent;
 use crate::ipc::{Ipc, IpcError, publish};
 use crate::perception::Perception;
+use crate::perception::snapshot::Snapshot;
 use crate::perception::stage::PerceptionStage;
 use crate::record::{Entry, RecordTx};
 use crate::telemetry::{Counters, Metric, SharedRecorder};

@@ -1,11 +1,26 @@
 //! The threat: of all obstacles in the path, the one the haptics push back on
 //! (SPEC §7.4), and the fixed-capacity set of every obstacle of a frame.
 
-use super::bearing::{BeamModel, Evidence, Obstacle, Reading};
-use super::{Assessment, SweptPath};
+use super::bearing::{BeamModel, Evidence};
+use super::reading::Reading;
+use crate::collision::hold::Judged;
+use crate::collision::{Assessment, SweptPath};
 use crate::config::{MAX_SENSORS_IN_RING, RankBy};
 use crate::platform::Platform;
 use nalgebra::{Point2, Vector2};
+
+/// The obstacle behind one reading, judged against the path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    /// The reading it comes from.
+    pub reading: Reading,
+    /// The point of the beam taken as the obstacle (base frame, m).
+    pub point: Point2<f64>,
+    /// What the model says about that point.
+    pub assessment: Assessment,
+    /// The reading is at the minimum range: the obstacle touches the robot.
+    pub touching: bool,
+}
 
 /// The obstacle in the path that comes first.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,6 +75,23 @@ impl Threat {
             held: false,
             presence: 1.0,
         })
+    }
+
+    /// Gives a threat judged under the hold's twist `judged` the real twist's time to
+    /// collision and approach speed, and marks it held.
+    pub fn with_real_time(mut self, judged: &Judged) -> Self {
+        if judged.held {
+            let mut a = Assessment {
+                ttc_s: Some(self.ttc_s),
+                approach_speed_mps: Some(self.approach_speed_mps),
+                ..Assessment::NEVER
+            };
+            judged.real_assessment(&mut a);
+            self.ttc_s = a.ttc_s.unwrap_or(self.ttc_s);
+            self.approach_speed_mps = a.approach_speed_mps.unwrap_or(self.approach_speed_mps);
+            self.held = true;
+        }
+        self
     }
 }
 

@@ -5,53 +5,15 @@
 //! point that threatens soonest, so no reachable part of the arc is missed. The
 //! free-space trim drops arc points that another sensor would have heard.
 
-use super::threat::outranks;
-use super::{Assessment, SweptPath};
+use super::reading::Reading;
+use super::store::HISTORY;
+use super::threat::{Obstacle, outranks};
+use crate::collision::{Assessment, SweptPath};
 use crate::config::{
     BeamPattern, BearingMode, Config, MAX_SENSORS_IN_RING, RankBy, SonarConfig, TrimCone,
 };
-use crate::perception::store::HISTORY;
 use crate::platform::{Platform, Sensor};
-use nalgebra::{Isometry2, Point2, Vector2};
-
-/// One range reading of one sensor.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Reading {
-    /// Sensor number, 1 to 12.
-    pub sensor: u8,
-    /// Measured range (m).
-    pub range_m: f64,
-    /// When the reading was taken (CLOCK_MONOTONIC ns).
-    pub stamp_ns: u64,
-    /// Carries points of the base frame at the reading's time into the current base
-    /// frame: the platform's own motion since then (dead reckoning, SPEC §5).
-    pub carried: Isometry2<f64>,
-}
-
-impl Reading {
-    /// A reading taken in the current base frame.
-    pub fn new(sensor: u8, range_m: f64, stamp_ns: u64) -> Self {
-        Self {
-            sensor,
-            range_m,
-            stamp_ns,
-            carried: Isometry2::identity(),
-        }
-    }
-}
-
-/// The obstacle behind one reading, judged against the path.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Obstacle {
-    /// The reading it comes from.
-    pub reading: Reading,
-    /// The point of the beam taken as the obstacle (base frame, m).
-    pub point: Point2<f64>,
-    /// What the model says about that point.
-    pub assessment: Assessment,
-    /// The reading is at the minimum range: the obstacle touches the robot.
-    pub touching: bool,
-}
+use nalgebra::{Point2, Vector2};
 
 /// Quantisation margin of the free-space trim: 2 inches (m).
 const TRIM_MARGIN: f64 = 2.0 * 0.0254;
@@ -416,6 +378,7 @@ mod tests {
     use super::*;
     use crate::collision::{CollisionModel, Model, Twist};
     use crate::config::{ModelKind, SensorConfig};
+    use nalgebra::Isometry2;
 
     fn setup(mutate: impl FnOnce(&mut Config)) -> (Config, Platform, Model, BeamModel) {
         let mut config = Config::default();
