@@ -9,7 +9,7 @@ use std::hint::black_box;
 
 fn processing(c: &mut Criterion) {
     let mut group = c.benchmark_group("frame_wire_to_threat");
-    for combo in [Combo::EXACT_WORST_CASE, Combo::THESIS_AXIS] {
+    for combo in [Combo::MAP, Combo::EXACT_WORST_CASE, Combo::THESIS_AXIS] {
         let mut pipeline = Pipeline::new(combo);
         group.bench_function(combo.name(), |b| b.iter(|| black_box(pipeline.frame())));
     }

@@ -2,15 +2,17 @@
 //! bytes to the threat — decode, take into the reading store, carry by dead
 //! reckoning, judge every reading against the swept path, rank — exactly what the
 //! daemon's perception thread does per frame. Timed frame by frame into an
-//! HdrHistogram for `exact` + `worst_case` (15-point arc, the default) against the
-//! thesis's `thesis` + `axis`, interleaved in blocks; then the frames per second one
-//! core sustains for each. The haptic tick's heap operations are counted too.
+//! HdrHistogram for the evidence map (`perception.mode = "map"`, the default, exact
+//! model) beside the reference bearings in the same run, `exact` + `worst_case`
+//! (15-point arc, trim) and the thesis's `thesis` + `axis`, interleaved in blocks; then
+//! the frames per second one core sustains for each. The haptic tick's heap operations
+//! are counted too.
 
 use crate::report::{Row, Section, times};
 use crate::stats::{self, Pcts, ratio};
 use crate::{CLUTTERED_RANGES_M, Ctx};
 use hapticd::collision::Twist;
-use hapticd::config::{BearingMode, Config, ModelKind};
+use hapticd::config::{BearingMode, Config, ModelKind, PerceptionMode};
 use hapticd::haptics::tick::{HapticTick, LoopConfig};
 use hapticd::perception::snapshot::Snapshot;
 use hapticd::perception::stage::PerceptionStage;
@@ -26,34 +28,46 @@ use std::hint::black_box;
 /// Frame interval the pipeline is driven at (ns): the ring's 20 Hz.
 const FRAME_NS: u64 = 50_000_000;
 
-/// A model and bearing combination.
+/// A perception, model and bearing combination.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Combo {
+    /// `perception.mode`.
+    pub mode: PerceptionMode,
     /// `collision.model`.
     pub model: ModelKind,
-    /// `collision.bearing`.
+    /// `collision.bearing` (of the per-reading references).
     pub bearing: BearingMode,
 }
 
 impl Combo {
-    /// The default: exact model, worst-case bearing on a 15-point arc.
+    /// The default: the evidence map judged by the exact model.
+    pub const MAP: Self = Self {
+        mode: PerceptionMode::Map,
+        model: ModelKind::Exact,
+        bearing: BearingMode::WorstCase,
+    };
+    /// The reference: exact model, worst-case bearing on a 15-point arc, trimmed.
     pub const EXACT_WORST_CASE: Self = Self {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::WorstCase,
     };
     /// The thesis's: its collision area, readings on the beam axis.
     pub const THESIS_AXIS: Self = Self {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::Axis,
     };
 
-    /// `model + bearing`.
+    /// `model + bearing`, or `map + model`.
     pub fn name(self) -> &'static str {
-        match (self.model, self.bearing) {
-            (ModelKind::Exact, BearingMode::WorstCase) => "exact + worst_case",
-            (ModelKind::Exact, BearingMode::Axis) => "exact + axis",
-            (ModelKind::Thesis, BearingMode::WorstCase) => "thesis + worst_case",
-            (ModelKind::Thesis, BearingMode::Axis) => "thesis + axis",
+        match (self.mode, self.model, self.bearing) {
+            (PerceptionMode::Map, ModelKind::Exact, _) => "map + exact",
+            (PerceptionMode::Map, ModelKind::Thesis, _) => "map + thesis",
+            (_, ModelKind::Exact, BearingMode::WorstCase) => "exact + worst_case",
+            (_, ModelKind::Exact, BearingMode::Axis) => "exact + axis",
+            (_, ModelKind::Thesis, BearingMode::WorstCase) => "thesis + worst_case",
+            (_, ModelKind::Thesis, BearingMode::Axis) => "thesis + axis",
         }
     }
 }
@@ -83,6 +97,7 @@ impl Pipeline {
     /// A pipeline turning at 0.4 m/s and 0.4 rad/s (the general case of both models).
     pub fn new(combo: Combo) -> Self {
         let mut config = Config::default();
+        config.perception.mode = combo.mode;
         config.collision.model = combo.model;
         config.collision.bearing = combo.bearing;
         let mut stage = PerceptionStage::new(&config);
@@ -231,8 +246,8 @@ pub fn run(ctx: &Ctx, o: Options, heap_ops: Option<&dyn Fn() -> u64>) -> anyhow:
 const FIFO_PRIORITY: u8 = 1;
 
 fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow::Result<Section> {
-    let combos = [Combo::EXACT_WORST_CASE, Combo::THESIS_AXIS];
-    let mut hists = [stats::histogram(), stats::histogram()];
+    let combos = [Combo::MAP, Combo::EXACT_WORST_CASE, Combo::THESIS_AXIS];
+    let mut hists = [stats::histogram(), stats::histogram(), stats::histogram()];
     let mut pipes = combos.map(Pipeline::new);
     let timer = {
         let mut h = stats::histogram();
@@ -270,23 +285,49 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
     }
     crate::progress("processing: frames per second on one core");
     let fps = combos.map(|c| frames_per_second(c, o.throughput_secs));
-    let [a, b] = hists.each_ref().map(Pcts::of);
-    let [fa, fb] = fps;
+    let [m, a, b] = hists.each_ref().map(Pcts::of);
+    let [fm, fa, fb] = fps;
     let mut section = Section {
         title: "Processing per frame".into(),
         ..Section::default()
     };
     section.rows.push(Row::new(
-        "processing of one 12-reading frame, wire bytes → threat, p99",
+        "the evidence map, one 12-reading frame, wire bytes → threat, p99",
         format!(
             "{}: p50 {:.2} µs, p99 {:.2} µs",
             combos[0].name(),
+            m.p50 / 1e3,
+            m.p99 / 1e3
+        ),
+        format!(
+            "{}: p50 {:.2} µs, p99 {:.2} µs",
+            combos[1].name(),
+            a.p50 / 1e3,
+            a.p99 / 1e3
+        ),
+        format!("p99 {}", times(ratio(m.p99, a.p99))),
+        "map + exact p99 ≤ 250 µs",
+        m.p99 <= 250_000.0,
+        format!(
+            "p50 {:.1} µs, p90 {:.1} µs; {:.2} % of the frames took more than 1.5 × p50 (load \
+             average {})",
+            m.p50 / 1e3,
+            hists[0].value_at_quantile(0.9) as f64 / 1e3,
+            slow_share(&hists[0], m.p50 * 1.5),
+            crate::machine::loadavg()
+        ),
+    ));
+    section.rows.push(Row::new(
+        "processing of one 12-reading frame, wire bytes → threat, p99",
+        format!(
+            "{}: p50 {:.2} µs, p99 {:.2} µs",
+            combos[1].name(),
             a.p50 / 1e3,
             a.p99 / 1e3
         ),
         format!(
             "{}: p50 {:.2} µs, p99 {:.2} µs",
-            combos[1].name(),
+            combos[2].name(),
             b.p50 / 1e3,
             b.p99 / 1e3
         ),
@@ -300,16 +341,22 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
              and the other processes of this shared 2-vCPU VM (load average {}); at this much work \
              per frame more than 1 % of the frames are hit, so p99 lands among the hit ones",
             a.p50 / 1e3,
-            hists[0].value_at_quantile(0.9) as f64 / 1e3,
-            slow_share(&hists[0], a.p50 * 1.5),
+            hists[1].value_at_quantile(0.9) as f64 / 1e3,
+            slow_share(&hists[1], a.p50 * 1.5),
             crate::machine::loadavg()
         ),
     ));
     section.rows.push(Row::info(
         "frames per second one core sustains",
-        format!("{}: {:.0}/s", combos[0].name(), fa),
-        format!("{}: {:.0}/s", combos[1].name(), fb),
+        format!("{}: {:.0}/s", combos[1].name(), fa),
+        format!("{}: {:.0}/s", combos[2].name(), fb),
         times(ratio(fa, fb)),
+    ));
+    section.rows.push(Row::info(
+        "frames per second one core sustains, the evidence map",
+        format!("{}: {:.0}/s", combos[0].name(), fm),
+        format!("{}: {:.0}/s", combos[1].name(), fa),
+        times(ratio(fm, fa)),
     ));
     if let Some(count) = heap_ops {
         let ticks = 100_000;
@@ -343,16 +390,18 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
         }
     ));
     section.notes.push(format!(
-        "p50/p99/p99.9/max: {} {}; {} {} (p90 {:.1} µs and {:.1} µs). Frames over 1.5 × their p50: {:.2} % and {:.2} %. Frames \
+        "p50/p99/p99.9/max: {} {}; {} {}; {} {} (p90 {:.1} µs and {:.1} µs). Frames over 1.5 × their p50: {:.2} % and {:.2} %. Frames \
          per second: untimed frames for {} s each.",
         combos[0].name(),
-        a.us(),
+        m.us(),
         combos[1].name(),
+        a.us(),
+        combos[2].name(),
         b.us(),
-        hists[0].value_at_quantile(0.9) as f64 / 1e3,
         hists[1].value_at_quantile(0.9) as f64 / 1e3,
-        slow_share(&hists[0], a.p50 * 1.5),
-        slow_share(&hists[1], b.p50 * 1.5),
+        hists[2].value_at_quantile(0.9) as f64 / 1e3,
+        slow_share(&hists[1], a.p50 * 1.5),
+        slow_share(&hists[2], b.p50 * 1.5),
         o.throughput_secs
     ));
     section.notes.push(

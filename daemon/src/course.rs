@@ -5,7 +5,7 @@
 //! collision, the closest the platform came, how long the course took and how hard
 //! the device pushed.
 
-use crate::config::{BearingMode, Config, LawKind, ModelKind};
+use crate::config::{BearingMode, Config, LawKind, ModelKind, PerceptionMode};
 use crate::sim::closed_loop::ClosedLoop;
 use crate::sim::scenario::Scenario;
 use serde::Serialize;
@@ -13,6 +13,8 @@ use serde::Serialize;
 /// One combination of the collision stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Combo {
+    /// `perception.mode`: the evidence map, or the per-reading bearings below.
+    pub mode: PerceptionMode,
     /// `collision.model`.
     pub model: ModelKind,
     /// `collision.bearing`.
@@ -22,37 +24,50 @@ pub struct Combo {
 }
 
 /// The combinations the course runs: each model with axis, worst case, and worst case
-/// with the trim.
-pub const COMBOS: [Combo; 6] = [
+/// with the trim (the per-reading references), and the evidence map with the exact
+/// model (the shipped configuration).
+pub const COMBOS: [Combo; 7] = [
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::Axis,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::WorstCase,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::WorstCase,
         trim: true,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::Axis,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::WorstCase,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::WorstCase,
         trim: true,
+    },
+    Combo {
+        mode: PerceptionMode::Map,
+        model: ModelKind::Exact,
+        bearing: BearingMode::WorstCase,
+        trim: false,
     },
 ];
 
@@ -69,6 +84,8 @@ pub const LAWS: [LawKind; 4] = [
 pub struct Row {
     /// Scenario name.
     pub scenario: String,
+    /// Perception: the evidence map or the per-reading bearings.
+    pub mode: PerceptionMode,
     /// Collision model.
     pub model: ModelKind,
     /// Bearing.
@@ -101,6 +118,7 @@ pub fn run_one(
     law: LawKind,
 ) -> Result<Row, crate::sim::SimError> {
     let mut config = base.clone();
+    config.perception.mode = combo.mode;
     config.collision.model = combo.model;
     config.collision.bearing = combo.bearing;
     config.collision.free_space_trim = combo.trim;
@@ -114,6 +132,7 @@ pub fn run_one(
     let o = run.outcome();
     Ok(Row {
         scenario: o.scenario,
+        mode: combo.mode,
         model: combo.model,
         bearing: combo.bearing,
         trim: combo.trim,
@@ -169,6 +188,9 @@ pub fn run_all(
 }
 
 fn bearing_name(r: &Row) -> &'static str {
+    if r.mode == PerceptionMode::Map {
+        return "map";
+    }
     match (r.bearing, r.trim) {
         (BearingMode::Axis, _) => "axis",
         (BearingMode::WorstCase, false) => "worst_case",
@@ -224,6 +246,7 @@ pub fn summary(rows: &[Row]) -> String {
     for c in &COMBOS {
         let r = Row {
             scenario: String::new(),
+            mode: c.mode,
             model: c.model,
             bearing: c.bearing,
             trim: c.trim,
@@ -250,6 +273,7 @@ pub fn summary(rows: &[Row]) -> String {
                 .iter()
                 .filter(|r| {
                     r.scenario == name
+                        && r.mode == c.mode
                         && r.model == c.model
                         && r.bearing == c.bearing
                         && r.trim == c.trim

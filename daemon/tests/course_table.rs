@@ -6,7 +6,7 @@
 //! are crept into), the trim's memory (the doorway stops) and the matched trim cone
 //! (the corridor stops).
 
-use hapticd::config::{BearingMode, Config, ModelKind, TrimCone};
+use hapticd::config::{BearingMode, Config, ModelKind, PerceptionMode, TrimCone};
 use hapticd::course::{Row, run_all};
 use hapticd::sim::scenario::Scenario;
 
@@ -26,8 +26,12 @@ fn all() -> Vec<Scenario> {
         .collect()
 }
 
+/// The per-reading reference of the exact model and the worst case (the map's rows
+/// have their own column).
 fn exact_worst_case(r: &Row) -> bool {
-    r.model == ModelKind::Exact && r.bearing == BearingMode::WorstCase
+    r.mode == PerceptionMode::Readings
+        && r.model == ModelKind::Exact
+        && r.bearing == BearingMode::WorstCase
 }
 
 fn brief(rows: &[&Row]) -> String {

@@ -76,6 +76,10 @@ pub struct CollisionConfig {
     /// speed, in the direction it moves or last moved, so an obstacle it was pushing
     /// towards keeps pushing back while it stands in front of it.
     pub hold_distance: f64,
+    /// The last part of the horizon over which a threat's presence rises from 0 to 1
+    /// (s of time to collision under the judged twist; 0: it steps), so the force does
+    /// not step when an obstacle crosses the horizon (SPEC §8.2).
+    pub horizon_taper: f64,
 }
 
 /// Most points on a worst-case arc, so the per-frame work stays bounded.
@@ -92,6 +96,7 @@ impl Default for CollisionConfig {
             trim_cone: TrimCone::Matched,
             trim_memory: 1.0,
             hold_distance: 0.5,
+            horizon_taper: 1.0,
         }
     }
 }
@@ -106,5 +111,10 @@ impl CollisionConfig {
         }
         v.non_negative(format!("{key}.hold_distance"), self.hold_distance);
         v.within(format!("{key}.trim_memory"), self.trim_memory, 0.0..=10.0);
+        v.within(
+            format!("{key}.horizon_taper"),
+            self.horizon_taper,
+            0.0..=60.0,
+        );
     }
 }

@@ -12,6 +12,7 @@
 
 mod collision;
 mod haptics;
+mod map;
 mod platform;
 mod runtime;
 mod sim;
@@ -22,6 +23,7 @@ pub use haptics::{
     ExponentialParams, HapticsConfig, IncreasingLinearParams, IncreasingLinearZone, LawKind,
     LinearParams, MAX_ZONES, StaircaseParams, StaircaseZone,
 };
+pub use map::{MapConfig, PerceptionMode};
 pub use platform::{
     BeamPattern, FiringGroup, MAX_SENSORS as MAX_SENSORS_IN_RING, PlatformConfig, SensorConfig,
     SonarConfig,

@@ -91,6 +91,10 @@ pub struct PerceptionConfig {
     pub stale_after: f64,
     /// Per-sensor filtering of the readings.
     pub filter: RangeFilter,
+    /// The evidence map or the per-reading bearings (SPEC §5.1, §7.3).
+    pub mode: super::PerceptionMode,
+    /// The evidence map.
+    pub map: super::MapConfig,
 }
 
 impl Default for PerceptionConfig {
@@ -98,6 +102,8 @@ impl Default for PerceptionConfig {
         Self {
             stale_after: 0.3,
             filter: RangeFilter::None,
+            mode: super::PerceptionMode::Map,
+            map: super::MapConfig::default(),
         }
     }
 }
@@ -220,6 +226,7 @@ impl SerialConfig {
 impl PerceptionConfig {
     pub(super) fn validate(&self, v: &mut Validator, key: &str) {
         v.positive(format!("{key}.stale_after"), self.stale_after);
+        self.map.validate(v, &format!("{key}.map"));
     }
 }
 

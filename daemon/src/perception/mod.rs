@@ -1,11 +1,15 @@
 //! Perception: range frames and twists in, the current obstacles and the threat out
 //! (SPEC §5, §7.4).
 //!
-//! Readings are kept per sensor with the odometry pose they were taken at; on every
-//! frame and every twist the obstacles are carried into the current base frame by dead
-//! reckoning and judged again against the path of the current twist.
+//! `perception.mode = "map"` (the default) feeds every reading into the evidence map
+//! ([`map`]), placed at its echo's time and pose; `"readings"` keeps each sensor's
+//! latest reading with the odometry pose it arrived at and places its obstacle by the
+//! bearings of [`bearing`] (the references). Either way, on every frame and every twist
+//! the evidence is carried into the current base frame by dead reckoning and judged
+//! again against the path of the current twist.
 
 pub mod bearing;
+pub mod map;
 pub mod odometry;
 pub mod reading;
 pub mod snapshot;
@@ -15,11 +19,14 @@ pub mod threat;
 
 use crate::collision::hold::Hold;
 use crate::collision::{CollisionModel, Model, Twist};
-use crate::config::{Config, MAX_SENSORS_IN_RING};
+use crate::config::{Config, MAX_SENSORS_IN_RING, ModelKind, PerceptionMode};
 use crate::platform::Platform;
 use crate::time::secs_to_ns;
 use bearing::{BeamModel, Evidence};
 use ipc_types::wire::RangeFrame;
+use ipc_types::wire::pulse::pulse_us_to_range_m;
+use map::EvidenceMap;
+use map::clock::ClockMap;
 use odometry::Odometry;
 use reading::Reading;
 use store::ReadingStore;
@@ -38,6 +45,10 @@ pub struct Perception {
     history: [Reading; store::MAX_HISTORY],
     evidence: Evidence,
     obstacles: ObstacleSet,
+    horizon_taper: f64,
+    mode: PerceptionMode,
+    map: EvidenceMap,
+    clock: ClockMap,
 }
 
 impl Perception {
@@ -55,6 +66,10 @@ impl Perception {
             history: [Reading::new(0, 0.0, 0); store::MAX_HISTORY],
             evidence: Evidence::default(),
             obstacles: ObstacleSet::default(),
+            horizon_taper: config.collision.horizon_taper,
+            mode: p.mode,
+            map: EvidenceMap::new(config),
+            clock: ClockMap::new(p.map.clock_window),
         }
     }
 
@@ -69,12 +84,50 @@ impl Perception {
         let p = &config.perception;
         self.store
             .reconfigure(p.filter, secs_to_ns(p.stale_after), memory_ns(config));
+        self.mode = p.mode;
+        self.map.reconfigure(config);
+        self.horizon_taper = config.collision.horizon_taper;
     }
 
     /// Takes a range frame that arrived at `arrival_ns`.
     pub fn take_frame(&mut self, frame: &RangeFrame, arrival_ns: u64) {
         let pose = self.odometry.pose_at(arrival_ns);
         self.store.take_frame(frame, arrival_ns, pose);
+        if self.mode == PerceptionMode::Map {
+            self.map_frame(frame, arrival_ns, &pose);
+        }
+    }
+
+    /// Feeds a frame's valid readings into the map, each at its echo: the trigger's
+    /// host time plus half the pulse (the pulse lasts the sound's round trip, so the
+    /// sound met the target half-way through it), and the sensor's pose then.
+    fn map_frame(
+        &mut self,
+        frame: &RangeFrame,
+        arrival_ns: u64,
+        now_pose: &nalgebra::Isometry2<f64>,
+    ) {
+        let longest = (1..=ipc_types::wire::SENSOR_COUNT as u8)
+            .filter(|&id| frame.is_present(id))
+            .map(|id| u32::from(frame.widths_us[usize::from(id) - 1]))
+            .max()
+            .unwrap_or(0);
+        let trigger_ns = self.clock.observe(frame.stamp_us, longest, arrival_ns);
+        let platform = nalgebra::Point2::from(now_pose.translation.vector);
+        for sensor in self.platform.sensors() {
+            let Some(width) = frame.valid_width_us(sensor.id) else {
+                continue;
+            };
+            let echo_ns = (trigger_ns + u64::from(width) * 500).min(arrival_ns);
+            let pose = self.odometry.pose_back_at(echo_ns) * sensor.pose;
+            self.map.insert(
+                sensor.id,
+                pulse_us_to_range_m(width),
+                echo_ns,
+                &pose,
+                platform,
+            );
+        }
     }
 
     /// Takes a twist received at `stamp_ns`.
@@ -91,6 +144,9 @@ impl Perception {
     /// Judges every current reading at `now_ns` and returns the threat; the obstacles
     /// are in [`Self::obstacles`] afterwards.
     pub fn evaluate(&mut self, now_ns: u64) -> Option<Threat> {
+        if self.mode == PerceptionMode::Map {
+            return self.evaluate_map(now_ns);
+        }
         let now_pose = self.odometry.pose_at(now_ns).inverse();
         let n = self
             .store
@@ -115,7 +171,53 @@ impl Perception {
                 judged.real_assessment(&mut o.assessment);
             }
         }
-        threat.map(|t| t.with_real_time(&judged))
+        threat.map(|t| self.present(t).with_real_time(&judged))
+    }
+
+    /// [`Self::evaluate`] on the evidence map.
+    fn evaluate_map(&mut self, now_ns: u64) -> Option<Threat> {
+        let pose = self.odometry.pose_at(now_ns);
+        let judged = self.hold.judge(&self.odometry.twist());
+        let path = self.model.path(&judged.twist);
+        let reach = match self.model {
+            crate::collision::Model::Exact(_) => {
+                // No point of the footprint moves faster than |v| + |ω|·R, R the
+                // farthest corner from the base origin.
+                let t = &judged.twist;
+                let corner = self
+                    .platform
+                    .footprint
+                    .corners()
+                    .iter()
+                    .map(|c| c.coords.norm())
+                    .fold(0.0, f64::max);
+                let speed = t.vx.hypot(t.vy) + t.wz.abs() * corner;
+                corner + speed * self.platform.horizon + self.beam.min_range
+            }
+            crate::collision::Model::Thesis(_) => f64::INFINITY,
+        };
+        let threat = self
+            .map
+            .evaluate(&path, now_ns, &pose, reach, &mut self.obstacles);
+        if judged.held {
+            for o in self.obstacles.iter_mut() {
+                judged.real_assessment(&mut o.assessment);
+            }
+        }
+        threat.map(|t| self.present(t).with_real_time(&judged))
+    }
+
+    /// A threat judged under the judged twist, with its presence (before its times
+    /// become the real twist's: the judged twist's are continuous across the hold's
+    /// threshold, the real ones are infinite at rest).
+    fn present(&self, mut t: Threat) -> Threat {
+        t.presence = threat::presence(t.ttc_s, self.platform.horizon, self.horizon_taper);
+        t
+    }
+
+    /// The evidence map (empty unless `perception.mode = "map"`).
+    pub fn map(&self) -> &EvidenceMap {
+        &self.map
     }
 
     /// The obstacles of the last evaluation.
@@ -139,8 +241,8 @@ fn memory_ns(config: &Config) -> u64 {
 /// thesis model is kept as the spec gives it.
 fn hold_of(config: &Config) -> Hold {
     let distance = match config.collision.model {
-        crate::config::ModelKind::Exact => config.collision.hold_distance,
-        crate::config::ModelKind::Thesis => 0.0,
+        ModelKind::Exact => config.collision.hold_distance,
+        ModelKind::Thesis => 0.0,
     };
     Hold::new(
         distance / config.platform.horizon,
@@ -152,6 +254,13 @@ fn hold_of(config: &Config) -> Hold {
 mod tests {
     use super::*;
     use ipc_types::wire::{GroupCount, pulse::range_m_to_pulse_us};
+
+    /// The references: each sensor's latest reading placed by the bearings.
+    fn readings_config() -> Config {
+        let mut c = Config::default();
+        c.perception.mode = PerceptionMode::Readings;
+        c
+    }
 
     fn wall_ahead(range_m: f64) -> RangeFrame {
         let mut f = RangeFrame::new(7, 0, 0, GroupCount::One);
@@ -165,7 +274,7 @@ mod tests {
 
     #[test]
     fn a_wall_ahead_is_the_threat_when_driving_at_it() {
-        let mut config = Config::default();
+        let mut config = readings_config();
         config.collision.bearing = crate::config::BearingMode::Axis;
         let mut p = Perception::new(&config);
         p.take_twist(Twist::new(0.5, 0.0, 0.0), 1_000);
@@ -188,7 +297,7 @@ mod tests {
 
     #[test]
     fn at_rest_in_front_of_the_wall_it_keeps_pushing_until_the_platform_backs_off() {
-        let mut p = Perception::new(&Config::default());
+        let mut p = Perception::new(&readings_config());
         p.take_twist(Twist::new(0.3, 0.0, 0.0), 1_000);
         p.take_frame(&wall_ahead(0.6), 1_000);
         let moving = p.evaluate(1_000).expect("a threat while driving at it");
@@ -219,7 +328,7 @@ mod tests {
 
     #[test]
     fn a_zero_hold_distance_and_the_thesis_model_do_not_hold() {
-        let mut config = Config::default();
+        let mut config = readings_config();
         config.collision.hold_distance = 0.0;
         let mut p = Perception::new(&config);
         p.take_twist(Twist::new(0.3, 0.0, 0.0), 1_000);
@@ -244,10 +353,229 @@ mod tests {
 
     #[test]
     fn stale_readings_are_dropped() {
-        let mut p = Perception::new(&Config::default());
+        let mut p = Perception::new(&readings_config());
         p.take_twist(Twist::new(0.5, 0.0, 0.0), 1);
         p.take_frame(&wall_ahead(1.0), 1);
         assert!(p.evaluate(1).is_some());
         assert!(p.evaluate(1 + 300_000_001).is_none());
+    }
+
+    const MS: u64 = 1_000_000;
+
+    /// A frame of the whole ring at firmware time `k`·100 ms: `ranges[i]` for sensor
+    /// i + 1 (6.4 m: nothing seen).
+    fn ring_frame(k: u64, ranges: &[f64; 12]) -> RangeFrame {
+        let mut f = RangeFrame::new(k as u16, (k * 100_000) as u32, 0, GroupCount::One);
+        for (i, &r) in ranges.iter().enumerate() {
+            f.set_reading(i as u8 + 1, range_m_to_pulse_us(r), true)
+                .unwrap();
+        }
+        f
+    }
+
+    /// Drives `frames` ring frames at 10 Hz into `p` under `twist`, each arriving 40 ms
+    /// after its trigger, with `ranges(k)` as the ranges of frame k; returns the time of
+    /// the last arrival.
+    fn drive(
+        p: &mut Perception,
+        twist: Twist,
+        frames: u64,
+        ranges: impl Fn(u64) -> [f64; 12],
+    ) -> u64 {
+        let t0 = 1_000 * MS;
+        let mut now = t0;
+        for k in 0..frames {
+            now = t0 + k * 100 * MS + 40 * MS;
+            p.take_twist(twist, now - 10 * MS);
+            p.take_frame(&ring_frame(k, &ranges(k)), now);
+        }
+        now
+    }
+
+    #[test]
+    fn the_map_places_a_wall_ahead_at_its_distance_and_dead_reckons_it() {
+        let mut p = Perception::new(&Config::default());
+        let twist = Twist::new(0.3, 0.0, 0.0);
+        // A wall 2 m ahead of the origin, heard by the two front sensors (8 and 9, at
+        // ±15°, 0.29 m forward); the platform drives at it, so its range shrinks.
+        let wall_x = 2.0;
+        let now = drive(&mut p, twist, 10, |k| {
+            let x = 0.29 + 0.3 * (k as f64 * 0.1);
+            let r = (wall_x - x) / 15f64.to_radians().cos();
+            let mut v = [6.4; 12];
+            v[7] = r;
+            v[8] = r;
+            v
+        });
+        let t = p.evaluate(now).expect("the wall is a threat");
+        // Where the front edge (0.293 m) is now, and the wall's distance from it.
+        let front = 0.293 + 0.3 * ((now - 1_000 * MS) as f64 * 1e-9);
+        let expect = wall_x - front;
+        assert!((t.path_length_m - expect).abs() < 0.08, "{t:?} vs {expect}");
+        assert!(t.sensor == 8 || t.sensor == 9, "{t:?}");
+        // Half a second on without a frame, the wall has come 0.15 m closer (the
+        // readings' arcs are stale by then, so only the occupied cells remain: within a
+        // cell and the band of where the arcs put it).
+        let later = p.evaluate(now + 500 * MS).expect("still a threat");
+        assert!(
+            (later.path_length_m - (t.path_length_m - 0.15)).abs() < 0.06,
+            "{later:?}"
+        );
+        // Backing away: nothing in the path.
+        p.take_twist(Twist::new(-0.3, 0.0, 0.0), now + 500 * MS);
+        assert!(p.evaluate(now + 500 * MS).is_none());
+    }
+
+    /// The 1.4 m corridor with rough walls, 0.42 m from the sensors each side: every
+    /// side sensor hears its wall at the edge of its cone nearest to the wall's normal
+    /// (0.42 m / sin of that edge's angle to the wall), the front and back pairs see
+    /// down the corridor.
+    fn corridor(_: u64) -> [f64; 12] {
+        let at = |deg: f64| 0.42 / deg.to_radians().sin();
+        let mut v = [6.4; 12];
+        // Sensors 7 and 10 (±30°) and 4 and 1 (±150°): edge at 60° to the wall.
+        for i in [0, 3, 6, 9] {
+            v[i] = at(60.0);
+        }
+        // Sensors 6 and 11 (±45°) and 5 and 12 (±135°): edge at 75°.
+        for i in [4, 5, 10, 11] {
+            v[i] = at(75.0);
+        }
+        v
+    }
+
+    #[test]
+    fn in_the_corridor_the_map_keeps_the_side_walls_out_of_the_path() {
+        let twist = Twist::new(0.5, 0.0, 0.0);
+        let mut p = Perception::new(&Config::default());
+        let now = drive(&mut p, twist, 30, corridor);
+        assert!(p.evaluate(now).is_none(), "{:?}", p.evaluate(now));
+        // The worst case without the trim puts the cone's edge in the path.
+        let mut config = readings_config();
+        config.collision.free_space_trim = false;
+        let mut r = Perception::new(&config);
+        let now = drive(&mut r, twist, 30, corridor);
+        assert!(r.evaluate(now).is_some());
+    }
+
+    #[test]
+    fn a_thin_post_ahead_heard_by_one_sensor_is_a_threat_at_once() {
+        let twist = Twist::new(0.5, 0.0, 0.0);
+        let mut p = Perception::new(&Config::default());
+        // Open space for a second, then a post 1.5 m ahead of sensor 8, on its axis,
+        // that only sensor 8 hears (a dowel is heard only near the axis).
+        let now = drive(&mut p, twist, 10, |_| [6.4; 12]);
+        assert!(p.evaluate(now).is_none());
+        let mut v = [6.4; 12];
+        v[7] = 1.5;
+        let arrival = now + 100 * MS;
+        p.take_twist(twist, arrival - 10 * MS);
+        p.take_frame(&ring_frame(10, &v), arrival);
+        let t = p
+            .evaluate(arrival)
+            .expect("the post, from its first reading");
+        assert_eq!(t.sensor, 8);
+    }
+
+    #[test]
+    fn someone_who_steps_away_disappears_and_the_rolling_window_forgets() {
+        let mut p = Perception::new(&Config::default());
+        // The platform drove forward, then stopped 0.4 m from someone in front of the
+        // front sensors 8 and 9: the hold keeps them in the path.
+        p.take_twist(Twist::new(0.3, 0.0, 0.0), 500 * MS);
+        let mut v = [6.4; 12];
+        v[7] = 0.4;
+        v[8] = 0.4;
+        let now = drive(&mut p, Twist::default(), 3, |_| v);
+        assert!(p.evaluate(now).is_some_and(|t| t.held));
+        let eight = *p.platform.sensor(8).unwrap();
+        let point = p.odometry.pose_at(now) * eight.point_at(0.4, 0.0);
+        let fresh = p.map().log_odds(point, now);
+        let threshold = Config::default().perception.map.occupied_threshold as f32;
+        assert!(fresh >= threshold, "{fresh}");
+        // Unobserved, the evidence decays to unknown.
+        assert!(p.map().log_odds(point, now + 20_000 * MS).abs() < 0.01);
+        // They step away: the front sensors see far again and clear the cells.
+        let mut away = p.clone();
+        let mut t = now;
+        for k in 3..8 {
+            t = 1_000 * MS + k * 100 * MS + 40 * MS;
+            away.take_frame(&ring_frame(k, &[6.4; 12]), t);
+        }
+        assert!(away.evaluate(t).is_none());
+        assert!(away.map().log_odds(point, t) < 0.0);
+        // Driven 10 m on, the cell has scrolled out of the 8 m window: unknown.
+        let mut q = p.clone();
+        q.take_twist(Twist::new(0.5, 0.0, 0.0), now);
+        let far = now + 20_000 * MS;
+        q.take_twist(Twist::default(), far);
+        q.take_frame(&ring_frame(40, &[6.4; 12]), far);
+        assert_eq!(q.map().log_odds(point, far), 0.0);
+    }
+
+    /// The force the linear law gives, times the presence, for one obstacle point
+    /// under `twist`, judged as the perception judges it (hold included).
+    fn present_force(config: &Config, p: nalgebra::Point2<f64>, twist: Twist) -> f64 {
+        use crate::collision::SweptPath;
+        use crate::haptics::law::Law;
+        let platform = Platform::from_config(config);
+        let mut hold = hold_of(config);
+        hold.observe(&Twist::new(0.3, 0.0, 0.0));
+        hold.observe(&twist);
+        let judged = hold.judge(&twist);
+        let path = Model::from_config(config).path(&judged.twist);
+        let o = threat::Obstacle {
+            reading: Reading::new(8, 1.0, 0),
+            point: p,
+            assessment: path.assess(p),
+            touching: false,
+        };
+        let Some(t) = Threat::of(&o) else {
+            return 0.0;
+        };
+        let presence = threat::presence(t.ttc_s, platform.horizon, config.collision.horizon_taper);
+        let t = Threat { presence, ..t }.with_real_time(&judged);
+        let law = Law::from_config(&config.haptics, platform.v_max);
+        t.presence * law.force_for(Some((t.path_length_m, t.approach_speed_mps)))
+    }
+
+    proptest::proptest! {
+        /// Nothing steps as an obstacle crosses the horizon or the hold's speed
+        /// threshold: a 0.1 % change of speed about either crossing changes the force
+        /// by little. Without the taper, the horizon crossing steps by c·v.
+        #[test]
+        fn the_force_does_not_step_at_the_horizon_or_the_hold_threshold(
+            x in 0.45f64..4.0,
+            y in -0.25f64..0.25,
+            e in -1e-3f64..1e-3,
+            at_hold in proptest::bool::ANY,
+        ) {
+            let config = Config::default();
+            let p = nalgebra::Point2::new(x, y);
+            let path = x - config.platform.front;
+            // The speed at which the point is exactly at the horizon, or the hold's.
+            let v0 = if at_hold {
+                config.collision.hold_distance / config.platform.horizon
+            } else {
+                path / config.platform.horizon
+            };
+            let f = |v: f64| present_force(&config, p, Twist::new(v, 0.0, 0.0));
+            let step = (f(v0 * (1.0 + e)) - f(v0)).abs();
+            proptest::prop_assert!(step < 0.05, "step {step} N at v {v0}, x {x}");
+        }
+    }
+
+    #[test]
+    fn without_the_taper_the_force_steps_at_the_horizon() {
+        let mut config = Config::default();
+        config.collision.horizon_taper = 0.0;
+        let p = nalgebra::Point2::new(2.5, 0.0);
+        let v0 = (2.5 - 0.293) / config.platform.horizon;
+        let inside = present_force(&config, p, Twist::new(v0 * 1.001, 0.0, 0.0));
+        let outside = present_force(&config, p, Twist::new(v0 * 0.999, 0.0, 0.0));
+        assert!(inside - outside > 0.5, "{inside} {outside}");
+        config.collision.horizon_taper = 1.0;
+        let tapered = present_force(&config, p, Twist::new(v0 * 1.001, 0.0, 0.0));
+        assert!(tapered < 0.01, "{tapered}");
     }
 }

@@ -5,12 +5,27 @@
 use crate::collision::Twist;
 use nalgebra::{Isometry2, Vector2};
 
+/// Past twists kept so that a reading can be placed at the pose of its echo, a few
+/// tens of milliseconds before the frame arrived (at 50 Hz, 0.64 s).
+pub const PAST: usize = 32;
+
+/// One stretch of constant twist: from `stamp_ns` on, at `pose`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
+    pose: Isometry2<f64>,
+    twist: Twist,
+    stamp_ns: u64,
+}
+
 /// The platform's pose in an arbitrary odometry frame, integrated from the twist.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Odometry {
     pose: Isometry2<f64>,
     twist: Twist,
     stamp_ns: u64,
+    /// Earlier segments, newest at `past_next - 1`.
+    past: [Option<Segment>; PAST],
+    past_next: usize,
 }
 
 impl Default for Odometry {
@@ -19,6 +34,8 @@ impl Default for Odometry {
             pose: Isometry2::identity(),
             twist: Twist::default(),
             stamp_ns: 0,
+            past: [None; PAST],
+            past_next: 0,
         }
     }
 }
@@ -54,8 +71,37 @@ impl Odometry {
         self.pose * integrate(&self.twist, dt)
     }
 
+    /// The pose at `t_ns`, also before the last twist's stamp: from the segment of
+    /// constant twist that `t_ns` falls in, as far back as the kept segments go (the
+    /// oldest kept pose before that).
+    pub fn pose_back_at(&self, t_ns: u64) -> Isometry2<f64> {
+        if t_ns >= self.stamp_ns {
+            return self.pose_at(t_ns);
+        }
+        let mut oldest = self.pose;
+        for k in 1..=PAST {
+            let Some(seg) = self.past[(self.past_next + PAST - k) % PAST] else {
+                break;
+            };
+            if seg.stamp_ns <= t_ns {
+                let dt = (t_ns - seg.stamp_ns) as f64 * 1e-9;
+                return seg.pose * integrate(&seg.twist, dt);
+            }
+            oldest = seg.pose;
+        }
+        oldest
+    }
+
     /// Takes a new twist from `t_ns` on. A non-finite twist is taken as standing still.
     pub fn update(&mut self, twist: Twist, t_ns: u64) {
+        if self.stamp_ns != 0 && t_ns > self.stamp_ns {
+            self.past[self.past_next] = Some(Segment {
+                pose: self.pose,
+                twist: self.twist,
+                stamp_ns: self.stamp_ns,
+            });
+            self.past_next = (self.past_next + 1) % PAST;
+        }
         self.pose = self.pose_at(t_ns);
         self.twist = if twist.is_finite() {
             twist
@@ -102,6 +148,20 @@ mod tests {
         let a = integrate(&Twist::new(0.5, 0.2, 1e-6 * 0.999), 1.0);
         let b = integrate(&Twist::new(0.5, 0.2, 1e-6 * 1.001), 1.0);
         assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
+    }
+
+    #[test]
+    fn past_poses_follow_the_twists_of_their_time() {
+        let mut odo = Odometry::default();
+        odo.update(Twist::new(1.0, 0.0, 0.0), 1_000_000_000);
+        odo.update(Twist::new(0.0, 1.0, 0.0), 2_000_000_000);
+        odo.update(Twist::default(), 3_000_000_000);
+        let at = |t: u64| odo.pose_back_at(t).translation.vector;
+        assert!((at(1_500_000_000) - Vector2::new(0.5, 0.0)).norm() < 1e-12);
+        assert!((at(2_500_000_000) - Vector2::new(1.0, 0.5)).norm() < 1e-12);
+        assert!((at(4_000_000_000) - Vector2::new(1.0, 1.0)).norm() < 1e-12);
+        // Before the first twist: where the odometry began.
+        assert_eq!(at(500_000_000), Vector2::zeros());
     }
 
     #[test]

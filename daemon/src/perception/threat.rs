@@ -95,6 +95,22 @@ impl Threat {
     }
 }
 
+/// How fully a threat of time to collision `ttc_s` (under the judged twist) is in the
+/// path of horizon `horizon_s`: 0 at the horizon, rising smoothly (smoothstep, so with
+/// no kink either) to 1 at `taper_s` nearer, and 1 from there on. A taper of 0 gives 1
+/// for anything in the path, the step the taper removes.
+pub fn presence(ttc_s: f64, horizon_s: f64, taper_s: f64) -> f64 {
+    let taper = taper_s.min(horizon_s);
+    if taper.is_nan() || taper <= 0.0 {
+        return 1.0;
+    }
+    if ttc_s.is_nan() {
+        return 0.0;
+    }
+    let u = ((horizon_s - ttc_s) / taper).clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
+}
+
 /// Whether `a` comes before `b`: in the path first, then the smaller time to collision
 /// or path length; a missing number ranks last.
 pub fn outranks(a: &Assessment, b: &Assessment, rank: RankBy) -> bool {

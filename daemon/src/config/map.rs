@@ -1,0 +1,177 @@
+//! `perception.mode` and `[perception.map]`: which perception judges the path, and the
+//! evidence map's grid, inverse sonar model, decay and clock mapping (SPEC §5.1).
+
+use super::Validator;
+use serde::{Deserialize, Serialize};
+
+/// `perception.mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PerceptionMode {
+    /// The evidence map of SPEC §5.1 (the default).
+    Map,
+    /// The per-reading bearings of SPEC §7.3, as `collision.bearing` and
+    /// `collision.free_space_trim` set them: the references.
+    Readings,
+}
+
+/// `[perception.map]`: the rolling log-odds grid around the platform.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapConfig {
+    /// Side of one cell (m).
+    pub resolution: f64,
+    /// Side of the square window around the platform (m).
+    pub size: f64,
+    /// Log-odds added to a cell on the band at the range, on the beam axis.
+    pub occupied_evidence: f64,
+    /// Log-odds added (a negative number) to a cell inside the cone before the range, on
+    /// the beam axis.
+    pub free_evidence: f64,
+    /// Lowest log-odds a cell can hold.
+    pub min_log_odds: f64,
+    /// Highest log-odds a cell can hold.
+    pub max_log_odds: f64,
+    /// Log-odds at or above which a cell is occupied.
+    pub occupied_threshold: f64,
+    /// Log-odds at or below which a cell is free; between the two it is unknown.
+    pub free_threshold: f64,
+    /// Time constant of the decay of every cell towards unknown (s).
+    pub decay: f64,
+    /// Width of the band of occupied evidence at the measured range (m).
+    pub band: f64,
+    /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
+    pub reliable_range: f64,
+    /// Range at which a reading's evidence has fallen to half its weight (m): far echoes
+    /// are placed less surely than near ones.
+    pub range_half_weight: f64,
+    /// Span of firmware time over which the clock mapping takes one minimum of the
+    /// frames' delays (s); the drift is fitted through the last few of them.
+    pub clock_window: f64,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        Self {
+            resolution: 0.05,
+            size: 8.0,
+            occupied_evidence: 1.2,
+            free_evidence: -0.6,
+            min_log_odds: -2.0,
+            max_log_odds: 3.0,
+            occupied_threshold: 0.8,
+            free_threshold: -0.4,
+            decay: 2.0,
+            band: 0.1,
+            reliable_range: 4.0,
+            range_half_weight: 4.0,
+            clock_window: 2.0,
+        }
+    }
+}
+
+impl MapConfig {
+    /// Cells along one side of the window (odd, so the platform sits in the centre
+    /// cell).
+    pub fn cells_per_side(&self) -> usize {
+        let n = (self.size / self.resolution).round().max(1.0) as usize;
+        n | 1
+    }
+
+    pub(super) fn validate(&self, v: &mut Validator, key: &str) {
+        v.within(format!("{key}.resolution"), self.resolution, 0.01..=0.5);
+        v.within(format!("{key}.size"), self.size, 1.0..=40.0);
+        if self.resolution > 0.0 && self.size / self.resolution > 801.0 {
+            v.error(
+                format!("{key}.size"),
+                format!(
+                    "must be at most 801 cells per side, size / resolution (got {})",
+                    self.size / self.resolution
+                ),
+            );
+        }
+        v.positive(format!("{key}.occupied_evidence"), self.occupied_evidence);
+        if !(self.free_evidence.is_finite() && self.free_evidence < 0.0) {
+            v.error(
+                format!("{key}.free_evidence"),
+                format!("must be finite and < 0 (got {})", self.free_evidence),
+            );
+        }
+        if !(self.min_log_odds.is_finite() && self.min_log_odds < 0.0) {
+            v.error(
+                format!("{key}.min_log_odds"),
+                format!("must be finite and < 0 (got {})", self.min_log_odds),
+            );
+        }
+        v.positive(format!("{key}.max_log_odds"), self.max_log_odds);
+        if !(self.occupied_threshold > 0.0 && self.occupied_threshold <= self.max_log_odds) {
+            v.error(
+                format!("{key}.occupied_threshold"),
+                format!(
+                    "must be > 0 and at most perception.map.max_log_odds ({}) (got {})",
+                    self.max_log_odds, self.occupied_threshold
+                ),
+            );
+        }
+        if !(self.free_threshold < 0.0 && self.free_threshold >= self.min_log_odds) {
+            v.error(
+                format!("{key}.free_threshold"),
+                format!(
+                    "must be < 0 and at least perception.map.min_log_odds ({}) (got {})",
+                    self.min_log_odds, self.free_threshold
+                ),
+            );
+        }
+        v.positive(format!("{key}.decay"), self.decay);
+        v.positive(format!("{key}.band"), self.band);
+        v.positive(format!("{key}.reliable_range"), self.reliable_range);
+        v.positive(format!("{key}.range_half_weight"), self.range_half_weight);
+        v.positive(format!("{key}.clock_window"), self.clock_window);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn errors(m: &MapConfig) -> Vec<String> {
+        let mut v = Validator::default();
+        m.validate(&mut v, "perception.map");
+        v.into_errors().into_iter().map(|e| e.key).collect()
+    }
+
+    #[test]
+    fn the_defaults_are_valid_and_centred() {
+        let m = MapConfig::default();
+        assert!(errors(&m).is_empty(), "{:?}", errors(&m));
+        assert_eq!(m.cells_per_side(), 161);
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let m = MapConfig {
+            resolution: 0.0,
+            free_evidence: 0.5,
+            occupied_threshold: 4.0,
+            free_threshold: -3.0,
+            decay: f64::NAN,
+            ..MapConfig::default()
+        };
+        assert_eq!(
+            errors(&m),
+            [
+                "perception.map.resolution",
+                "perception.map.free_evidence",
+                "perception.map.occupied_threshold",
+                "perception.map.free_threshold",
+                "perception.map.decay",
+            ]
+        );
+        let huge = MapConfig {
+            resolution: 0.01,
+            size: 40.0,
+            ..MapConfig::default()
+        };
+        assert_eq!(errors(&huge), ["perception.map.size"]);
+    }
+}
