@@ -71,7 +71,10 @@ fn a_wall_ahead_gives_the_laws_force_and_turning_away_clears_it() {
     let pty = Pty::open();
     // Check that the daemon commands the firmware at connect: SET_GROUPS, then START.
     let mut reader = pty.writer();
-    let config_path = scene.config(&pty.path, "");
+    // The expected force is the per-reading reference's, a wall on the front sensors'
+    // axes at their reading; the evidence map (the default) places it within a cell and
+    // its band of that, which its own tests check (perception::tests).
+    let config_path = scene.config(&pty.path, "[perception]\nmode = \"readings\"\n");
     let config = Config::load(&config_path).unwrap();
     let want = Expected::new(&config);
     assert!(want.force() > 3.0, "{}", want.force());
