@@ -37,7 +37,7 @@ pub mod source;
 pub mod stats;
 pub mod trace;
 
-use hapticd::collision::bearing::Reading;
+use hapticd::perception::reading::Reading;
 use std::path::PathBuf;
 
 /// What every benchmark of one invocation shares.

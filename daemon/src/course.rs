@@ -23,7 +23,7 @@
 //! [oracle]: crate::sim::oracle
 //! [scorer]: crate::sim::score
 
-use crate::config::{BearingMode, Config, LawKind, ModelKind};
+use crate::config::{BearingMode, Config, LawKind, ModelKind, PerceptionMode};
 use crate::sim::closed_loop::ClosedLoop;
 use crate::sim::scenario::Scenario;
 use crate::sim::score::{Score, Scorer};
@@ -33,6 +33,8 @@ use serde::Serialize;
 /// One combination of the collision stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Combo {
+    /// `perception.mode`: the evidence map, or the per-reading bearings below.
+    pub mode: PerceptionMode,
     /// `collision.model`.
     pub model: ModelKind,
     /// `collision.bearing`.
@@ -46,6 +48,7 @@ impl Combo {
     pub fn of(config: &Config) -> Self {
         let c = &config.collision;
         Self {
+            mode: config.perception.mode,
             model: c.model,
             bearing: c.bearing,
             trim: c.free_space_trim,
@@ -54,6 +57,7 @@ impl Combo {
 
     /// Sets this combination in a configuration.
     pub fn apply(&self, config: &mut Config) {
+        config.perception.mode = self.mode;
         config.collision.model = self.model;
         config.collision.bearing = self.bearing;
         config.collision.free_space_trim = self.trim;
@@ -61,11 +65,14 @@ impl Combo {
 
     /// Its name in the tables, such as `exact worst_case+trim`.
     pub fn name(&self) -> String {
-        format!(
-            "{} {}",
-            model_name(self.model),
-            bearing_name(self.bearing, self.trim)
-        )
+        match self.mode {
+            PerceptionMode::Map => format!("{} map", model_name(self.model)),
+            PerceptionMode::Readings => format!(
+                "{} {}",
+                model_name(self.model),
+                bearing_name(self.bearing, self.trim)
+            ),
+        }
     }
 }
 
@@ -90,35 +97,42 @@ impl Setup {
     }
 }
 
-/// The combinations the course runs: each model with axis, worst case, and worst case
-/// with the trim.
+/// The reference combinations the course runs: each model with the per-reading
+/// bearings of SPEC §7.3, axis, worst case, and worst case with the trim. The shipped
+/// configuration (the evidence map) runs besides them as [`Setup::Shipped`].
 pub const COMBOS: [Combo; 6] = [
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::Axis,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::WorstCase,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Thesis,
         bearing: BearingMode::WorstCase,
         trim: true,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::Axis,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::WorstCase,
         trim: false,
     },
     Combo {
+        mode: PerceptionMode::Readings,
         model: ModelKind::Exact,
         bearing: BearingMode::WorstCase,
         trim: true,
@@ -147,6 +161,8 @@ pub struct Row {
     /// The run is of the configuration as given ([`Setup::Shipped`]), not a reference
     /// combination.
     pub shipped: bool,
+    /// Perception: the evidence map or the per-reading bearings.
+    pub mode: PerceptionMode,
     /// Collision model.
     pub model: ModelKind,
     /// Bearing.
@@ -184,6 +200,7 @@ impl Row {
     /// The reference combination or shipped configuration's collision stage.
     pub fn combo(&self) -> Combo {
         Combo {
+            mode: self.mode,
             model: self.model,
             bearing: self.bearing,
             trim: self.trim,
@@ -236,6 +253,7 @@ pub fn run_one(
         scenario: o.scenario,
         surface: scenario.surface(),
         shipped: setup == Setup::Shipped,
+        mode: combo.mode,
         model: combo.model,
         bearing: combo.bearing,
         trim: combo.trim,

@@ -11,7 +11,7 @@
 //! - while stale it never grows;
 //! - no component is ever NaN or infinite.
 
-use hapticd::collision::threat::Threat;
+use hapticd::perception::threat::Threat;
 use hapticd::config::{Config, LawKind};
 use hapticd::haptics::shaping::MAX_DT;
 use hapticd::haptics::tick::{HapticTick, LoopConfig, Snapshot};

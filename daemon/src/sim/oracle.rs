@@ -38,7 +38,7 @@
 use super::world::{Shape, World};
 use crate::collision::exact::{ExactModel, ExactPath, Motion};
 use crate::collision::hold::Hold;
-use crate::collision::threat::{Threat, outranks};
+use crate::perception::threat::{Threat, outranks};
 use crate::collision::{Assessment, CollisionModel, SweptPath, Twist};
 use crate::config::{Config, RankBy};
 use crate::haptics::law::Law;

@@ -251,7 +251,7 @@ impl Scorer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::collision::threat::Threat;
+    use crate::perception::threat::Threat;
     use nalgebra::{Point2, Vector2};
 
     fn verdict(force_n: f64, ttc_s: f64) -> Verdict {

@@ -1,11 +1,26 @@
 //! The threat: of all obstacles in the path, the one the haptics push back on
 //! (SPEC §7.4), and the fixed-capacity set of every obstacle of a frame.
 
-use super::bearing::{BeamModel, Evidence, Obstacle, Reading};
-use super::{Assessment, SweptPath};
+use super::bearing::{BeamModel, Evidence};
+use super::reading::Reading;
+use crate::collision::hold::Judged;
+use crate::collision::{Assessment, SweptPath};
 use crate::config::{MAX_SENSORS_IN_RING, RankBy};
 use crate::platform::Platform;
 use nalgebra::{Point2, Vector2};
+
+/// The obstacle behind one reading, judged against the path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    /// The reading it comes from.
+    pub reading: Reading,
+    /// The point of the beam taken as the obstacle (base frame, m).
+    pub point: Point2<f64>,
+    /// What the model says about that point.
+    pub assessment: Assessment,
+    /// The reading is at the minimum range: the obstacle touches the robot.
+    pub touching: bool,
+}
 
 /// The obstacle in the path that comes first.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +76,39 @@ impl Threat {
             presence: 1.0,
         })
     }
+
+    /// Gives a threat judged under the hold's twist `judged` the real twist's time to
+    /// collision and approach speed, and marks it held.
+    pub fn with_real_time(mut self, judged: &Judged) -> Self {
+        if judged.held {
+            let mut a = Assessment {
+                ttc_s: Some(self.ttc_s),
+                approach_speed_mps: Some(self.approach_speed_mps),
+                ..Assessment::NEVER
+            };
+            judged.real_assessment(&mut a);
+            self.ttc_s = a.ttc_s.unwrap_or(self.ttc_s);
+            self.approach_speed_mps = a.approach_speed_mps.unwrap_or(self.approach_speed_mps);
+            self.held = true;
+        }
+        self
+    }
+}
+
+/// How fully a threat of time to collision `ttc_s` (under the judged twist) is in the
+/// path of horizon `horizon_s`: 0 at the horizon, rising smoothly (smoothstep, so with
+/// no kink either) to 1 at `taper_s` nearer, and 1 from there on. A taper of 0 gives 1
+/// for anything in the path, the step the taper removes.
+pub fn presence(ttc_s: f64, horizon_s: f64, taper_s: f64) -> f64 {
+    let taper = taper_s.min(horizon_s);
+    if taper.is_nan() || taper <= 0.0 {
+        return 1.0;
+    }
+    if ttc_s.is_nan() {
+        return 0.0;
+    }
+    let u = ((horizon_s - ttc_s) / taper).clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
 }
 
 /// Whether `a` comes before `b`: in the path first, then the smaller time to collision
