@@ -1,8 +1,9 @@
 //! The simulated MB1000s: a wall at a known distance reads within an inch, in whole
-//! inches; nothing in range reads 254 in; the nearest echo in the cone wins; noise and
-//! dropouts follow the seed.
+//! inches; nothing in range reads 254 in; the `rays` model hears the nearest echo in
+//! its cone; noise and dropouts follow the seed. The physics of each echo is in
+//! `sim_echoes.rs`.
 
-use hapticd::config::{BeamPattern, Config};
+use hapticd::config::{BeamPattern, Config, EchoModel};
 use hapticd::platform::Platform;
 use hapticd::sim::sensors::{MAX_INCHES, MAX_RANGE_M, MIN_INCHES, SonarRing};
 use hapticd::sim::world::{Shape, World};
@@ -75,8 +76,13 @@ fn too_near_reads_six_inches_and_nothing_reads_254() {
 }
 
 #[test]
-fn the_cone_hears_the_nearest_echo_off_its_axis() {
+fn the_rays_model_hears_the_nearest_echo_off_its_axis() {
+    // The older model, kept as `sim.echoes = "rays"`: any surface echoes from the nearest
+    // ray's hit, and the cone is `sim.pattern`'s whatever the target's size. (With the
+    // default physics a 10 cm post is heard in its own size's cone instead, so pattern A
+    // no longer hides it: `sim_echoes.rs`.)
     let mut config = Config::default();
+    config.sim.echoes = EchoModel::Rays;
     let platform = Platform::from_config(&config);
     let s7 = *platform.sensor(7).unwrap();
     // A post 25° left of sensor 7's axis, 1 m out, and a wall 3 m out on the axis.

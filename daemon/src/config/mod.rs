@@ -30,7 +30,7 @@ pub use runtime::{
     GROUP_COUNTS, IpcConfig, PerceptionConfig, RangeFilter, RangeSource, RtConfig, SerialConfig,
     SourceConfig, TelemetryConfig, TwistSource,
 };
-pub use sim::{MAX_RAYS, SimConfig};
+pub use sim::{EchoModel, MAX_RAYS, SimConfig};
 pub use validate::{ConfigError, ConfigErrors, Validator};
 
 use serde::{Deserialize, Serialize};

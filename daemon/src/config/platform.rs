@@ -159,6 +159,9 @@ pub struct SonarConfig {
     pub half_angle_b_deg: f64,
     /// Half-angle of pattern C (degrees).
     pub half_angle_c_deg: f64,
+    /// Half-angle of pattern D, the datasheet's 11-inch board (degrees): the cone of
+    /// large targets (walls, boxes). Only the simulator uses it (SPEC §11.1).
+    pub half_angle_d_deg: f64,
 }
 
 impl Default for SonarConfig {
@@ -170,6 +173,7 @@ impl Default for SonarConfig {
             half_angle_a_deg: 10.0,
             half_angle_b_deg: 15.0,
             half_angle_c_deg: 30.0,
+            half_angle_d_deg: 40.0,
         }
     }
 }
@@ -201,6 +205,7 @@ impl SonarConfig {
             ("half_angle_a_deg", self.half_angle_a_deg),
             ("half_angle_b_deg", self.half_angle_b_deg),
             ("half_angle_c_deg", self.half_angle_c_deg),
+            ("half_angle_d_deg", self.half_angle_d_deg),
         ] {
             if !(value > 0.0 && value < 90.0) {
                 v.error(
@@ -223,6 +228,12 @@ impl SonarConfig {
                 self.half_angle_c_deg,
                 self.half_angle_b_deg,
                 "b",
+            ),
+            (
+                "half_angle_d_deg",
+                self.half_angle_d_deg,
+                self.half_angle_c_deg,
+                "c",
             ),
         ] {
             if wider < narrower {

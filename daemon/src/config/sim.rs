@@ -7,6 +7,19 @@ use serde::{Deserialize, Serialize};
 /// Most rays in one sensor's cone, so a firing stays cheap.
 pub const MAX_RAYS: u32 = 255;
 
+/// How the simulated sensors find their echo.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EchoModel {
+    /// SPEC §11.1: specular smooth surfaces, rough scatter, posts along the radial
+    /// line, edges, second reflections (inner corners), crosstalk, beam patterns by
+    /// target size (`sim/sensors.rs` cites the source of each rule).
+    Physics,
+    /// The older model: `sim.rays` rays over the cone of `sim.pattern`; the nearest hit
+    /// of any surface is the reading.
+    Rays,
+}
+
 /// `[sim]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -26,10 +39,27 @@ pub struct SimConfig {
     /// Probability that a sensor's pulse goes missing in one firing, so the frame marks
     /// it invalid; 0: never.
     pub dropout: f64,
-    /// Rays cast across each sensor's cone, evenly from edge to edge; 1: the axis only.
+    /// How the sensors find their echo: `physics` (default) or the older `rays`.
+    pub echoes: EchoModel,
+    /// The farthest range at which each of the datasheet's beam patterns A, B, C, D
+    /// (1/4-inch, 1-inch and 3.25-inch dowels, an 11-inch board) still hears its target
+    /// (m); a target between two sizes is interpolated. Estimates read off the
+    /// datasheet's beam figure, where the plots end, not measured values.
+    pub reach_a: f64,
+    /// Pattern B's reach (m); see `reach_a`.
+    pub reach_b: f64,
+    /// Pattern C's reach (m); see `reach_a`.
+    pub reach_c: f64,
+    /// Pattern D's reach (m); see `reach_a`.
+    pub reach_d: f64,
+    /// Whether a sensor hears the pings of the others of its firing group by a
+    /// reflection (`physics` only).
+    pub crosstalk: bool,
+    /// `rays` model: rays cast across each sensor's cone, evenly from edge to edge; 1:
+    /// the axis only.
     pub rays: u32,
-    /// The cone the simulated sensors hear with; absent: `sonar.pattern`, the one the
-    /// worst-case bearing assumes.
+    /// `rays` model: the cone the simulated sensors hear with; absent: `sonar.pattern`,
+    /// the one the worst-case bearing assumes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pattern: Option<BeamPattern>,
     /// One firing group's cycle (s): the MB1000 takes 49 ms per reading.
@@ -64,6 +94,12 @@ impl Default for SimConfig {
             seed: 1,
             noise_m: 0.0,
             dropout: 0.0,
+            echoes: EchoModel::Physics,
+            reach_a: 2.0,
+            reach_b: 3.0,
+            reach_c: 4.5,
+            reach_d: 6.45,
+            crosstalk: true,
             rays: 9,
             pattern: None,
             group_period: 0.049,
@@ -88,6 +124,29 @@ impl SimConfig {
         }
         v.within(format!("{key}.noise_m"), self.noise_m, 0.0..=1.0);
         v.within(format!("{key}.dropout"), self.dropout, 0.0..=1.0);
+        let reaches = [
+            ("reach_a", self.reach_a),
+            ("reach_b", self.reach_b),
+            ("reach_c", self.reach_c),
+            ("reach_d", self.reach_d),
+        ];
+        for (name, value) in reaches {
+            v.within(format!("{key}.{name}"), value, 0.1..=20.0);
+        }
+        // Bigger targets are heard at least as far (datasheet: "smaller targets are
+        // detected over a narrower beam angle and a shorter distance").
+        for pair in reaches.windows(2) {
+            let ((_, nearer), (name, farther)) = (pair[0], pair[1]);
+            if farther < nearer {
+                v.error(
+                    format!("{key}.{name}"),
+                    format!(
+                        "must be at least {key}.{} ({nearer}): bigger targets reach farther",
+                        pair[0].0
+                    ),
+                );
+            }
+        }
         if !(1..=MAX_RAYS).contains(&self.rays) {
             v.error(
                 format!("{key}.rays"),
@@ -153,6 +212,8 @@ mod tests {
             operator_gain: -1.0,
             operator_delay: 9.0,
             operator_accel: 0.0,
+            reach_a: 0.0,
+            reach_c: 2.5,
             ..SimConfig::default()
         };
         let got = keys(&bad);
@@ -168,6 +229,8 @@ mod tests {
             "operator_gain",
             "operator_delay",
             "operator_accel",
+            "reach_a",
+            "reach_c",
         ] {
             assert!(got.contains(&format!("sim.{k}")), "sim.{k} not in {got:?}");
         }

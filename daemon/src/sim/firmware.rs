@@ -149,6 +149,20 @@ impl Firmware {
             .fold(self.next_trigger_ns(), u64::min)
     }
 
+    /// The sensors of the group that fires next, as a mask (bit k − 1 for sensor k):
+    /// they ping at the same instant, so each may hear the others' pings (crosstalk,
+    /// `sim/sensors.rs`).
+    pub fn next_group_mask(&self) -> u16 {
+        let groups = if self.next_group == 0 {
+            self.requested.unwrap_or(self.groups)
+        } else {
+            self.groups
+        };
+        (1..=ipc_types::wire::SENSOR_COUNT as u8)
+            .filter(|id| id.wrapping_sub(1) % groups.get() == self.next_group)
+            .fold(0u16, |m, id| m | 1 << (id - 1))
+    }
+
     /// Whether a group is due to fire at `now_ns`.
     pub fn trigger_due(&self, now_ns: u64) -> bool {
         self.next_trigger_ns() <= now_ns

@@ -2,7 +2,9 @@
 //!
 //! - [`world`]: walls, boxes and posts; ray casting, collision and clearance;
 //! - [`scenario`]: scenario files (world, start, course, goal, time limit);
-//! - [`sensors`]: the twelve MB1000s as cones of rays, quantised to inches;
+//! - [`sensors`]: the twelve MB1000s: echoes from physics (specular and rough
+//!   surfaces, posts, edges, corners, crosstalk, beam patterns by target size),
+//!   quantised to inches;
 //! - [`firmware`]: the group timing and the real wire frames;
 //! - [`operator`]: a virtual operator that follows the course and eases off under force;
 //! - [`closed_loop`]: everything wired to the real decoder, perception and haptic tick,
@@ -239,8 +241,9 @@ impl Simulator {
                 &self.pose,
                 &mut self.echoes,
             );
+            let group = self.firmware.next_group_mask();
             let fired = self.firmware.trigger(|id| {
-                let echo = ring.fire(world, pose, id)?;
+                let echo = ring.fire_in_group(world, pose, id, group)?;
                 if let Some(slot) = echoes.get_mut(usize::from(id) - 1) {
                     *slot = Some(echo);
                 }
