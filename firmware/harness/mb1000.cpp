@@ -1,4 +1,10 @@
 // mb1000.cpp - the simulated sensors; see mb1000.h for the model.
+//
+// This emulates the MB1000's pins and pulse timing (147 us per inch) for the real
+// firmware, with the ranges it is given. What range a sensor hears in a world -- beam
+// patterns by target size, specular and rough surfaces, posts, edges, inner corners,
+// crosstalk between sensors fired together, the datasheet and papers each rule comes
+// from -- is modelled in daemon/src/sim/sensors.rs, which points back here.
 
 #include "mb1000.h"
 
