@@ -15,6 +15,26 @@ pub const STATS: &str = "stats";
 /// listeners are bounded by [`TWIST_QOS`]'s publishers and subscribers.
 pub const TWIST: &str = "twist";
 
+/// Every service of hapticd.
+pub const ALL: [&str; 4] = [FORCE, OBSTACLES, STATS, TWIST];
+
+/// The longest service name iceoryx2 0.10 takes (its `MAX_SERVICE_NAME_LENGTH`).
+pub const MAX_NAME_LEN: usize = 255;
+
+/// The longest prefix under which every service's name, `<prefix>/<service>`, fits in
+/// [`MAX_NAME_LEN`].
+pub const MAX_PREFIX_LEN: usize = {
+    let mut longest = 0;
+    let mut i = 0;
+    while i < ALL.len() {
+        if ALL[i].len() > longest {
+            longest = ALL[i].len();
+        }
+        i += 1;
+    }
+    MAX_NAME_LEN - 1 - longest
+};
+
 /// The default prefix.
 pub const DEFAULT_PREFIX: &str = "hapticd";
 
@@ -67,3 +87,15 @@ pub const TWIST_QOS: Qos = Qos {
     subscribers: 8,
     nodes: 16,
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_longest_prefix_fits_every_name() {
+        let prefix = "p".repeat(MAX_PREFIX_LEN);
+        assert!(ALL.iter().all(|s| name(&prefix, s).len() <= MAX_NAME_LEN));
+        assert_eq!(name(&prefix, OBSTACLES).len(), MAX_NAME_LEN);
+    }
+}

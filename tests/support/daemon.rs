@@ -381,6 +381,11 @@ fn remove_named(dir: &Path, prefix: &str) {
 }
 
 impl Daemon {
+    /// The daemon's pid, while it has not been waited for.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
     /// Sends `signal` to the daemon.
     pub fn signal(&self, signal: i32) {
         if let Some(c) = &self.child {

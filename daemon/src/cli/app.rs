@@ -585,7 +585,8 @@ pub fn main() -> ExitCode {
             config,
             hgrm,
             record,
-        }),
+        })
+        .into(),
         Command::Replay {
             file,
             realtime,

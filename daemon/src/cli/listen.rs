@@ -114,7 +114,7 @@ pub fn listen(
     let timeout_ns = secs_to_ns(options.driver_timeout).max(1);
     let end_ns = options.duration.map(|d| monotonic_ns() + secs_to_ns(d));
     let mut latency = Histogram::<u64>::new_with_bounds(1, 60 * NS_PER_S, 3)
-        .map_err(|e| IpcError::Transfer(format!("histogram: {e}")))?;
+        .expect("the bounds are constant and valid");
     let mut summary = ListenSummary::default();
     let mut last_seq = None::<u64>;
     let mut last_fresh_ns = monotonic_ns();
@@ -130,10 +130,7 @@ pub fn listen(
     // Until a first sample arrives the device gets zero force.
     let _ = device.set_force([0.0; 3]);
     while !stop.load(Ordering::Relaxed) {
-        while let Some(sample) = subscriber
-            .receive()
-            .map_err(|e| IpcError::Transfer(format!("receive: {e:?}")))?
-        {
+        while let Some(sample) = subscriber.receive().map_err(IpcError::Receive)? {
             let now = monotonic_ns();
             let s = *sample;
             let lat = now.saturating_sub(s.stamp_ns);

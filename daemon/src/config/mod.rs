@@ -11,6 +11,7 @@
 //! ```
 
 mod collision;
+pub mod exit;
 mod haptics;
 mod platform;
 mod runtime;
@@ -18,6 +19,7 @@ mod sim;
 mod validate;
 
 pub use collision::{BearingMode, CollisionConfig, ModelKind, RankBy, TrimCone};
+pub use exit::ExitCode;
 pub use haptics::{
     ExponentialParams, HapticsConfig, IncreasingLinearParams, IncreasingLinearZone, LawKind,
     LinearParams, MAX_ZONES, StaircaseParams, StaircaseZone,
@@ -77,6 +79,31 @@ impl Config {
             ))
         })?;
         Self::from_toml_str(&text)
+    }
+
+    /// Reads and validates a configuration file, then checks that `hapticd run` can use
+    /// what it names ([`Config::check_usable`]): what `run` and `check-config` load.
+    pub fn load_usable(path: &Path) -> Result<Self, ConfigErrors> {
+        let config = Self::load(path)?;
+        let errors = config.check_usable();
+        if errors.is_empty() {
+            Ok(config)
+        } else {
+            Err(ConfigErrors(errors))
+        }
+    }
+
+    /// What [`Config::validate`] cannot see in the values alone: the files they name.
+    /// With the simulator as the source, `sim.scenario` must be found and be a valid
+    /// scenario; otherwise `run` would start and its simulator thread fail.
+    pub fn check_usable(&self) -> Vec<ConfigError> {
+        let mut errors = Vec::new();
+        if self.source.ranges == RangeSource::Sim
+            && let Err(e) = crate::sim::scenario::Scenario::from_config(&self.sim)
+        {
+            errors.push(ConfigError::new("sim.scenario", e.to_string()));
+        }
+        errors
     }
 
     /// Parses and validates a configuration from TOML text.

@@ -284,6 +284,18 @@ impl IpcConfig {
                 ),
             );
         }
+        let longest = ipc_types::services::MAX_PREFIX_LEN;
+        if self.prefix.len() > longest {
+            v.error(
+                format!("{key}.prefix"),
+                format!(
+                    "is {} characters long; iceoryx2 takes service names of at most {} \
+                     characters, so the prefix may have at most {longest}",
+                    self.prefix.len(),
+                    ipc_types::services::MAX_NAME_LEN
+                ),
+            );
+        }
         let domain_ok = self.domain.len() <= 32
             && self
                 .domain

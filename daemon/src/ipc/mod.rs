@@ -3,14 +3,29 @@
 //!
 //! iceoryx2 ports of `ipc::Service` are not `Send`: every thread opens its own
 //! [`Ipc`] and creates the ports it uses there.
+//!
+//! The daemon's main thread first takes the [`claim::Claim`] on its services, then
+//! opens all of them ([`Ipc::open_services`]), repairing a service left half-created
+//! by a process killed while creating it, before any other thread starts.
 
+pub mod claim;
+
+use iceoryx2::node::{NodeCreationFailure, NodeView};
 use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{ListenerCreateError, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::notifier::{NotifierCreateError, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::service_name::ServiceNameError;
 use ipc_types::force::ForceSample;
 use ipc_types::obstacles::ObstacleSet;
 use ipc_types::services::{self, Qos};
@@ -19,36 +34,149 @@ use ipc_types::twist::TwistSample;
 use std::fmt::Debug;
 use std::mem::MaybeUninit;
 
-/// Why an iceoryx2 operation failed; the text carries iceoryx2's own error.
+/// Why an iceoryx2 operation failed: which operation, on what, and iceoryx2's own
+/// error as the source.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
+    /// `ipc.domain` is not usable as iceoryx2's file-name prefix.
+    #[error("ipc.domain {domain:?} is not a valid iceoryx2 prefix")]
+    Domain {
+        /// The domain.
+        domain: String,
+        /// iceoryx2's error.
+        #[source]
+        source: SemanticStringError,
+    },
+    /// The node's name is not a valid iceoryx2 node name.
+    #[error("{name:?} is not a valid iceoryx2 node name")]
+    NodeName {
+        /// The name.
+        name: String,
+        /// iceoryx2's error.
+        #[source]
+        source: SemanticStringError,
+    },
     /// The node could not be created.
-    #[error("cannot create iceoryx2 node {name}: {cause}")]
+    #[error("cannot create iceoryx2 node {name}")]
     Node {
         /// The node's name.
         name: String,
         /// iceoryx2's error.
-        cause: String,
+        #[source]
+        source: NodeCreationFailure,
     },
-    /// A service could not be opened or created.
-    #[error("cannot open service {service}: {cause}")]
+    /// `<prefix>/<service>` is not a valid service name (too long, or empty).
+    #[error("{service:?} is not a valid iceoryx2 service name")]
+    ServiceName {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: ServiceNameError,
+    },
+    /// A publish-subscribe service could not be opened or created.
+    #[error("cannot open service {service}")]
     Service {
         /// The full service name.
         service: String,
         /// iceoryx2's error.
-        cause: String,
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
     },
-    /// A port could not be created.
-    #[error("cannot create a port on {service}: {cause}")]
-    Port {
+    /// An event service could not be opened or created.
+    #[error("cannot open event service {service}")]
+    Event {
         /// The full service name.
         service: String,
         /// iceoryx2's error.
-        cause: String,
+        #[source]
+        source: EventOpenOrCreateError,
     },
-    /// A sample could not be loaned, received or sent.
-    #[error("{0}")]
-    Transfer(String),
+    /// A publisher could not be created.
+    #[error("cannot create a publisher on {service}")]
+    Publisher {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: PublisherCreateError,
+    },
+    /// A subscriber could not be created.
+    #[error("cannot create a subscriber on {service}")]
+    Subscriber {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: SubscriberCreateError,
+    },
+    /// A notifier could not be created.
+    #[error("cannot create a notifier on {service}")]
+    Notifier {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: NotifierCreateError,
+    },
+    /// A listener could not be created.
+    #[error("cannot create a listener on {service}")]
+    Listener {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: ListenerCreateError,
+    },
+    /// No sample could be loaned.
+    #[error("cannot loan a sample")]
+    Loan(#[source] LoanError),
+    /// A sample could not be sent.
+    #[error("cannot send a sample")]
+    Send(#[source] SendError),
+    /// A sample could not be received.
+    #[error("cannot receive a sample")]
+    Receive(#[source] ReceiveError),
+    /// A notification could not be sent.
+    #[error("cannot notify")]
+    Notify(#[source] NotifierNotifyError),
+    /// Waiting for a notification failed.
+    #[error("cannot wait for a notification")]
+    Wait(#[source] ListenerWaitError),
+}
+
+impl IpcError {
+    /// Whether iceoryx2 found the service half-created: its creator died before it
+    /// finished (iceoryx2's `HangsInCreation`).
+    pub fn hangs_in_creation(&self) -> bool {
+        use iceoryx2::service::builder::event::EventOpenError;
+        use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+        matches!(
+            self,
+            Self::Service {
+                source: PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::HangsInCreation
+                ),
+                ..
+            } | Self::Event {
+                source: EventOpenOrCreateError::EventOpenError(EventOpenError::HangsInCreation),
+                ..
+            }
+        )
+    }
+}
+
+/// Every service of the daemon, held open by its main thread (see
+/// [`Ipc::open_services`]).
+pub struct OpenServices {
+    _force: (String, PortFactory<ipc::Service, ForceSample, ()>),
+    _obstacles: (String, PortFactory<ipc::Service, ObstacleSet, ()>),
+    _stats: (String, PortFactory<ipc::Service, LoopStats, ()>),
+    _twist: (String, PortFactory<ipc::Service, TwistSample, ()>),
+    _twist_event: (
+        String,
+        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    ),
 }
 
 /// A publisher of one payload type.
@@ -81,16 +209,13 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Preloaned<T> {
     pub fn send(&mut self, value: T) -> Result<(), IpcError> {
         let sample = match self.next.take() {
             Some(s) => s,
-            None => self
-                .publisher
-                .loan_uninit()
-                .map_err(|e| IpcError::Transfer(format!("loan: {e:?}")))?,
+            None => self.publisher.loan_uninit().map_err(IpcError::Loan)?,
         };
         sample
             .write_payload(value)
             .send()
             .map(|_| ())
-            .map_err(|e| IpcError::Transfer(format!("send: {e:?}")))
+            .map_err(IpcError::Send)
     }
 
     /// Loans the next sample, if none is held; call it after [`Self::send`], when
@@ -114,10 +239,7 @@ impl TwistOut {
     /// listener is not an error: the daemon may not be running.
     pub fn send(&self, sample: TwistSample) -> Result<(), IpcError> {
         publish(&self.publisher, sample)?;
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|e| IpcError::Transfer(format!("notify: {e:?}")))
+        self.notifier.notify().map(|_| ()).map_err(IpcError::Notify)
     }
 }
 
@@ -139,17 +261,78 @@ impl TwistIn {
         let mut notified = false;
         self.listener
             .timed_wait(|_| notified = true, timeout)
-            .map_err(|e| IpcError::Transfer(format!("wait: {e:?}")))?;
+            .map_err(IpcError::Wait)?;
         Ok((receive_newest(&self.subscriber)?, notified))
     }
 }
 
-/// The error of a port that could not be created on `service`.
-fn port_error<E: Debug>(service: String) -> impl FnOnce(E) -> IpcError {
-    move |e| IpcError::Port {
-        service,
-        cause: format!("{e:?}"),
+/// Removes what is left of the dead node `id` under iceoryx2's root: the files with
+/// this domain's prefix in its directory `nodes/<id>/` (then the directory, if empty),
+/// and its monitor files `nodes/<prefix><id>.node_monitor*`.
+fn remove_node_files(config: &Config, id: u128) {
+    let nodes = std::path::PathBuf::from(config.global.node_dir().to_string());
+    let prefix = config.global.prefix.to_string();
+    let own = |name: &str| name.starts_with(&prefix);
+    let dir = nodes.join(id.to_string());
+    if let Ok(entries) = std::fs::read_dir(&dir) {
+        for e in entries.flatten() {
+            if own(&e.file_name().to_string_lossy()) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+        let _ = std::fs::remove_dir(&dir);
     }
+    let monitor = format!("{prefix}{id}.node_monitor");
+    if let Ok(entries) = std::fs::read_dir(&nodes) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&monitor) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// Removes the static configs of this domain's services that were never finished:
+/// iceoryx2 creates them with mode 0600 and makes them read-only once written
+/// (`iceoryx2-cal` `static_storage/file.rs`, `INIT_PERMISSIONS`), so one still 0600
+/// after iceoryx2's creation timeout belongs to a creator that died. Returns how many
+/// were removed.
+fn remove_unfinished_static_configs(config: &Config) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::path::PathBuf::from(config.global.service_dir().to_string());
+    let prefix = config.global.prefix.to_string();
+    let timeout = config.global.creation_timeout;
+    let mut removed = 0;
+    for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+        let Ok(meta) = e.metadata() else { continue };
+        let unfinished = e.file_name().to_string_lossy().starts_with(&prefix)
+            && meta.is_file()
+            && meta.permissions().mode() & 0o777 == 0o600
+            && meta
+                .modified()
+                .ok()
+                .and_then(|m| m.elapsed().ok())
+                .is_some_and(|age| age >= timeout);
+        if unfinished && std::fs::remove_file(e.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// `full` as an iceoryx2 service name.
+fn service_name(full: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(full).map_err(|source| IpcError::ServiceName {
+        service: full.to_owned(),
+        source,
+    })
+}
+
+/// iceoryx2's root directory, where its nodes' and services' files live; the claim's
+/// lock files go there too.
+pub fn root_dir() -> std::path::PathBuf {
+    let config = Config::default();
+    std::path::PathBuf::from(config.global.root_path().to_string())
 }
 
 /// Quiets iceoryx2's own log to warnings and errors, routed through `tracing`.
@@ -169,33 +352,127 @@ impl Ipc {
     /// config file is looked for; iceoryx2's signal handling is off, as hapticd handles
     /// SIGINT, SIGTERM and SIGHUP itself.
     pub fn open(prefix: &str, domain: &str, name: &str) -> Result<Self, IpcError> {
-        let err = |cause: String| IpcError::Node {
-            name: name.to_owned(),
-            cause,
-        };
         let mut config = Config::default();
         if !domain.is_empty() {
-            config.global.prefix = FileName::new(format!("{domain}_").as_bytes())
-                .map_err(|e| err(format!("domain {domain:?}: {e:?}")))?;
+            config.global.prefix =
+                FileName::new(format!("{domain}_").as_bytes()).map_err(|source| {
+                    IpcError::Domain {
+                        domain: domain.to_owned(),
+                        source,
+                    }
+                })?;
         }
-        let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+        let node_name = NodeName::new(name).map_err(|source| IpcError::NodeName {
+            name: name.to_owned(),
+            source,
+        })?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| err(format!("{e:?}")))?;
+            .map_err(|source| IpcError::Node {
+                name: name.to_owned(),
+                source,
+            })?;
         Ok(Self {
             node,
             prefix: prefix.to_owned(),
         })
     }
 
-    /// Removes the resources of nodes whose process died (a crashed daemon or driver),
-    /// and returns how many were cleaned and how many could not be.
+    /// Removes the resources of nodes of this domain whose process died (a crashed
+    /// daemon or driver), and returns how many are gone now and how many remain.
+    ///
+    /// iceoryx2 counts a node as cleaned when its clean-up returned, even if the node
+    /// was killed before it had written its details and nothing was removed: every
+    /// start logged "removed the resources of 3 dead nodes" for the same three nodes
+    /// (issue 11 item 15). So the count here is of dead nodes listed before and after;
+    /// what iceoryx2 leaves of a dead node (its details, its monitor files) is removed
+    /// file by file, only under iceoryx2's root and with this domain's prefix.
     pub fn cleanup_dead_nodes(&self) -> (u64, u64) {
-        let state = self.node.try_cleanup_dead_nodes();
-        (state.cleanups, state.failed_cleanups)
+        let before = self.dead_nodes();
+        if before.is_empty() {
+            return (0, 0);
+        }
+        let _ = self.node.try_cleanup_dead_nodes();
+        for id in self.dead_nodes() {
+            remove_node_files(self.node.config(), id);
+        }
+        let after = self.dead_nodes().len() as u64;
+        let before = before.len() as u64;
+        (before.saturating_sub(after), after)
+    }
+
+    /// The ids of the dead nodes of this domain.
+    fn dead_nodes(&self) -> Vec<u128> {
+        let mut dead = Vec::new();
+        let _ = Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = &state {
+                dead.push(view.id().value());
+            }
+            CallbackProgression::Continue
+        });
+        dead
+    }
+
+    /// Opens or creates every service under the prefix and keeps them open for as long
+    /// as the returned value lives. A service that iceoryx2 finds hanging in creation
+    /// (its creator was killed half-way, iceoryx2's `HangsInCreation`: it stays so
+    /// forever and blocks every later opener) is removed and created again. Call it
+    /// only while holding the [`claim::Claim`]: nobody else can then be creating these
+    /// services, and nobody can use a half-created one, so removing it takes nothing
+    /// from anyone.
+    pub fn open_services(&self) -> Result<OpenServices, IpcError> {
+        Ok(OpenServices {
+            _force: self.repairing(services::FORCE, MessagingPattern::PublishSubscribe, || {
+                self.service::<ForceSample>(services::FORCE, services::FORCE_QOS)
+            })?,
+            _obstacles: self.repairing(
+                services::OBSTACLES,
+                MessagingPattern::PublishSubscribe,
+                || self.service::<ObstacleSet>(services::OBSTACLES, services::OBSTACLES_QOS),
+            )?,
+            _stats: self.repairing(services::STATS, MessagingPattern::PublishSubscribe, || {
+                self.service::<LoopStats>(services::STATS, services::STATS_QOS)
+            })?,
+            _twist: self.repairing(services::TWIST, MessagingPattern::PublishSubscribe, || {
+                self.service::<TwistSample>(services::TWIST, services::TWIST_QOS)
+            })?,
+            _twist_event: self.repairing(services::TWIST, MessagingPattern::Event, || {
+                self.twist_event()
+            })?,
+        })
+    }
+
+    /// Runs `open`; when it finds the service hanging in creation, removes the
+    /// half-created service `which` of `pattern` and runs it once more.
+    fn repairing<R>(
+        &self,
+        which: &str,
+        pattern: MessagingPattern,
+        mut open: impl FnMut() -> Result<R, IpcError>,
+    ) -> Result<R, IpcError> {
+        match open() {
+            Err(e) if e.hangs_in_creation() => {
+                let full = services::name(&self.prefix, which);
+                let name = service_name(&full)?;
+                // SAFETY: iceoryx2's contract is that no other process uses the
+                // service. A half-created service cannot be opened by anyone, and the
+                // claim keeps any other daemon out (see `open_services`).
+                let removed = unsafe { self.node.force_remove_service(&name, pattern) };
+                // iceoryx2 cannot read a static config that was never finished, so it
+                // may remove nothing: then the unfinished files go by hand.
+                let files = remove_unfinished_static_configs(self.node.config());
+                tracing::warn!(
+                    "{full} ({pattern:?}) was left half-created by a process that died while \
+                     creating it; removed it (iceoryx2: {removed:?}, {files} unfinished \
+                     static configs) and creating it again"
+                );
+                open()
+            }
+            other => other,
+        }
     }
 
     fn service<T: Debug + ZeroCopySend + 'static>(
@@ -204,11 +481,7 @@ impl Ipc {
         qos: Qos,
     ) -> Result<(String, PortFactory<ipc::Service, T, ()>), IpcError> {
         let full = services::name(&self.prefix, which);
-        let err = |cause: String| IpcError::Service {
-            service: full.clone(),
-            cause,
-        };
-        let name = ServiceName::new(&full).map_err(|e| err(format!("{e:?}")))?;
+        let name = service_name(&full)?;
         let factory = self
             .node
             .service_builder(&name)
@@ -219,7 +492,10 @@ impl Ipc {
             .max_subscribers(qos.subscribers)
             .max_nodes(qos.nodes)
             .open_or_create()
-            .map_err(|e| err(format!("{e:?}")))?;
+            .map_err(|source| IpcError::Service {
+                service: full.clone(),
+                source,
+            })?;
         Ok((full, factory))
     }
 
@@ -232,7 +508,7 @@ impl Ipc {
         factory
             .publisher_builder()
             .create()
-            .map_err(port_error(service))
+            .map_err(|source| IpcError::Publisher { service, source })
     }
 
     fn subscriber<T: Debug + ZeroCopySend + 'static>(
@@ -244,7 +520,7 @@ impl Ipc {
         factory
             .subscriber_builder()
             .create()
-            .map_err(port_error(service))
+            .map_err(|source| IpcError::Subscriber { service, source })
     }
 
     /// The publisher of `<prefix>/force`.
@@ -292,11 +568,7 @@ impl Ipc {
         IpcError,
     > {
         let full = services::name(&self.prefix, services::TWIST);
-        let err = |cause: String| IpcError::Service {
-            service: format!("{full} (event)"),
-            cause,
-        };
-        let name = ServiceName::new(&full).map_err(|e| err(format!("{e:?}")))?;
+        let name = service_name(&full)?;
         let q = services::TWIST_QOS;
         let factory = self
             .node
@@ -306,7 +578,10 @@ impl Ipc {
             .max_listeners(q.subscribers)
             .max_nodes(q.nodes)
             .open_or_create()
-            .map_err(|e| err(format!("{e:?}")))?;
+            .map_err(|source| IpcError::Event {
+                service: full.clone(),
+                source,
+            })?;
         Ok((full, factory))
     }
 
@@ -317,7 +592,7 @@ impl Ipc {
         let notifier = event
             .notifier_builder()
             .create()
-            .map_err(port_error(service))?;
+            .map_err(|source| IpcError::Notifier { service, source })?;
         Ok(TwistOut {
             publisher,
             notifier,
@@ -331,7 +606,7 @@ impl Ipc {
         let listener = event
             .listener_builder()
             .create()
-            .map_err(port_error(service))?;
+            .map_err(|source| IpcError::Listener { service, source })?;
         Ok(TwistIn {
             subscriber,
             listener,
@@ -351,14 +626,12 @@ pub fn publish<T: Debug + ZeroCopySend + Copy>(
     publisher: &Pub<T>,
     value: T,
 ) -> Result<(), IpcError> {
-    let sample = publisher
-        .loan_uninit()
-        .map_err(|e| IpcError::Transfer(format!("loan: {e:?}")))?;
+    let sample = publisher.loan_uninit().map_err(IpcError::Loan)?;
     sample
         .write_payload(value)
         .send()
         .map(|_| ())
-        .map_err(|e| IpcError::Transfer(format!("send: {e:?}")))
+        .map_err(IpcError::Send)
 }
 
 /// The newest sample waiting on a subscriber, if any; older ones are consumed.
@@ -366,10 +639,7 @@ pub fn receive_newest<T: Debug + ZeroCopySend + Copy>(
     subscriber: &Sub<T>,
 ) -> Result<Option<T>, IpcError> {
     let mut newest = None;
-    while let Some(sample) = subscriber
-        .receive()
-        .map_err(|e| IpcError::Transfer(format!("receive: {e:?}")))?
-    {
+    while let Some(sample) = subscriber.receive().map_err(IpcError::Receive)? {
         newest = Some(*sample);
     }
     Ok(newest)

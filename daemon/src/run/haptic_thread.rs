@@ -69,6 +69,7 @@ fn setup(rt_config: &RtConfig, counters: &Counters) -> rt::RtGrant {
     counters
         .memory_locked
         .store(grant.memory_locked, Ordering::Relaxed);
+    counters.pinned.store(grant.pinned, Ordering::Relaxed);
     grant
 }
 

@@ -5,23 +5,23 @@
 
 pub mod haptic_thread;
 pub mod perception_thread;
+pub mod pipeline;
 pub mod reload;
 pub mod sim_thread;
 pub mod twist_thread;
 
-use crate::cli::check_config::{EXIT_INVALID_CONFIG, report};
-use crate::config::{Config, RangeSource};
-use crate::haptics::tick::{LoopConfig, Snapshot};
-use crate::ingest::spawn_ingest;
-use crate::ipc::{self, Ipc, publish};
-use crate::telemetry::{Counters, HgrmLog, Reporter, SharedRecorder, StatsSnapshot, exchange};
-use crate::time::monotonic_ns;
-use haptic_thread::HapticThread;
-use ipc_types::stats::{LoopStats, Percentiles, RT_FIFO, RT_MLOCK};
-use perception_thread::PerceptionThread;
+use crate::config::exit::report;
+use crate::config::{Config, ExitCode, RangeSource};
+use crate::haptics::tick::LoopConfig;
+use crate::ingest::IngestError;
+use crate::ipc::claim::{Claim, ClaimError};
+use crate::ipc::{self, Ipc, IpcError};
+use crate::telemetry::{Counters, StatsSnapshot};
+use ipc_types::stats::{LoopStats, Percentiles, RT_FIFO, RT_MLOCK, RT_PINNED};
+use pipeline::Pipeline;
 use reload::{Reload, Watcher, restart_needed};
+use sim_thread::SimSourceError;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -35,6 +35,69 @@ pub struct RunOptions {
     pub hgrm: Option<PathBuf>,
     /// Record the inputs and the force samples here, for `hapticd replay`.
     pub record: Option<PathBuf>,
+}
+
+/// Why the daemon stopped without being asked to, or could not start. Each kind has
+/// its own exit code ([`RunError::exit_code`]).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The iceoryx2 services could not be opened.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Another daemon runs the same services, or the claim could not be taken.
+    #[error(transparent)]
+    Claim(#[from] ClaimError),
+    /// The serial stage could not start.
+    #[error("serial ingest: {0}")]
+    Ingest(#[from] IngestError),
+    /// The simulator could not start or stopped.
+    #[error("simulator: {0}")]
+    Sim(#[from] SimSourceError),
+    /// An output file could not be created.
+    #[error("{what} {}: {source}", path.display())]
+    Output {
+        /// The option that named it.
+        what: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The signal handlers could not be installed.
+    #[error("cannot handle signals: {0}")]
+    Signals(#[source] std::io::Error),
+    /// A thread could not be started.
+    #[error("cannot start the {0} thread: {1}")]
+    Spawn(&'static str, #[source] std::io::Error),
+    /// A thread failed; the box says why.
+    #[error("{0}: {1}")]
+    Stage(&'static str, Box<RunError>),
+    /// A thread panicked.
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+    /// A thread ended by itself, without an error, before anyone asked it to stop.
+    #[error("a pipeline thread stopped by itself")]
+    Stopped,
+}
+
+impl RunError {
+    /// The exit code of this failure.
+    pub fn exit_code(&self) -> ExitCode {
+        match self {
+            RunError::Claim(ClaimError::Held { .. }) => ExitCode::AlreadyRunning,
+            RunError::Ipc(_) | RunError::Claim(_) | RunError::Sim(SimSourceError::Ipc(_)) => {
+                ExitCode::Ipc
+            }
+            RunError::Ingest(_) | RunError::Sim(_) => ExitCode::Source,
+            RunError::Output { .. } => ExitCode::Output,
+            RunError::Stage(_, inner) => inner.exit_code(),
+            RunError::Signals(_)
+            | RunError::Spawn(..)
+            | RunError::Panicked(_)
+            | RunError::Stopped => ExitCode::Failure,
+        }
+    }
 }
 
 /// How often the watcher looks at the configuration file.
@@ -65,7 +128,9 @@ fn loop_stats(s: &StatsSnapshot) -> LoopStats {
         reconnects: c.reconnects,
         stale_events: c.stale_events,
         histograms,
-        rt: (if c.rt_granted { RT_FIFO } else { 0 }) | (if c.memory_locked { RT_MLOCK } else { 0 }),
+        rt: (if c.rt_granted { RT_FIFO } else { 0 })
+            | (if c.memory_locked { RT_MLOCK } else { 0 })
+            | (if c.pinned { RT_PINNED } else { 0 }),
         serial_up: u8::from(c.serial_up),
         reserved: [0; 6],
     }
@@ -135,11 +200,11 @@ fn apply_reload(
 
 /// Runs the daemon until SIGINT or SIGTERM; returns its exit code.
 pub fn run(options: &RunOptions) -> ExitCode {
-    let config = match Config::load(&options.config) {
+    let config = match Config::load_usable(&options.config) {
         Ok(c) => c,
         Err(errors) => {
             eprint!("{}", report(&options.config, &errors));
-            return ExitCode::from(EXIT_INVALID_CONFIG as u8);
+            return ExitCode::Config;
         }
     };
     init_tracing();
@@ -147,24 +212,34 @@ pub fn run(options: &RunOptions) -> ExitCode {
     match run_daemon(config, options) {
         Ok(summary) => {
             println!("{summary}");
-            ExitCode::SUCCESS
+            ExitCode::Ok
         }
         Err(e) => {
-            tracing::error!("{e:#}");
-            ExitCode::FAILURE
+            let code = e.exit_code();
+            tracing::error!("{e}; exit code {}", code.code());
+            code
         }
     }
 }
 
-fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
+fn run_daemon(config: Config, options: &RunOptions) -> Result<String, RunError> {
+    // `signalled`: SIGINT or SIGTERM asked for the stop. `shutdown`: the threads' stop
+    // flag, also set by a thread that failed.
+    let signalled = Arc::new(AtomicBool::new(false));
     let shutdown = Arc::new(AtomicBool::new(false));
     let hangup = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&shutdown))?;
+        signal_hook::flag::register(signal, Arc::clone(&signalled)).map_err(RunError::Signals)?;
     }
-    signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&hangup))?;
+    signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&hangup))
+        .map_err(RunError::Signals)?;
 
-    // Clean up after daemons and drivers that died, before any service is opened.
+    // First the claim: a second daemon on these services stops here, having touched
+    // nothing. Then clean up after daemons and drivers that died, and open every
+    // service (repairing what a killed start-up left half-created) before any thread
+    // can publish.
+    let claim = Claim::take(&ipc::root_dir(), &config.ipc.domain, &config.ipc.prefix)?;
+    tracing::debug!("services claimed ({})", claim.path().display());
     let main_ipc = Ipc::open(&config.ipc.prefix, &config.ipc.domain, "hapticd")?;
     let (cleaned, failed) = main_ipc.cleanup_dead_nodes();
     if cleaned + failed > 0 {
@@ -172,113 +247,9 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             "removed the resources of {cleaned} dead iceoryx2 nodes ({failed} could not be removed)"
         );
     }
+    let _services = main_ipc.open_services()?;
 
-    let counters = Arc::new(Counters::default());
-    let shared = Arc::new(SharedRecorder::new());
-    let (loop_recorder, reporter_side) = exchange();
-    let mut reporter = Reporter::new(
-        &config.telemetry,
-        Arc::clone(&counters),
-        reporter_side,
-        Arc::clone(&shared),
-        monotonic_ns(),
-    );
-    if let Some(path) = &options.hgrm {
-        let log =
-            HgrmLog::create(path).map_err(|e| anyhow::anyhow!("--hgrm {}: {e}", path.display()))?;
-        reporter = reporter.with_hgrm(log);
-    }
-
-    let (record, record_writer) = match &options.record {
-        Some(path) => {
-            let (tx, writer) =
-                crate::record::start(path, &config.to_toml_string(), Arc::clone(&counters))
-                    .map_err(|e| anyhow::anyhow!("--record {}: {e}", path.display()))?;
-            (Some(tx), Some(writer))
-        }
-        None => (None, None),
-    };
-    let (frames_tx, frames_rx) = crossbeam_channel::bounded(64);
-    let (twists_tx, twists_rx) = crossbeam_channel::bounded(16);
-    let (loop_reload_tx, loop_reload_rx) = crossbeam_channel::bounded(4);
-    let (perception_reload_tx, perception_reload_rx) = crossbeam_channel::bounded(4);
-    let (handoff_in, handoff_out) = triple_buffer::triple_buffer(&Snapshot::default());
-
-    let ingest = match config.source.ranges {
-        RangeSource::Serial => spawn_ingest(
-            config.serial.clone(),
-            frames_tx,
-            Arc::clone(&counters),
-            Arc::clone(&shutdown),
-            config.rt.inputs_priority(),
-            config.rt.input_cpu,
-        )?,
-        RangeSource::Sim => {
-            let sim = sim_thread::SimThread {
-                config: config.clone(),
-                frames: frames_tx,
-                counters: Arc::clone(&counters),
-                shutdown: Arc::clone(&shutdown),
-            };
-            let stop = Arc::clone(&shutdown);
-            std::thread::Builder::new()
-                .name("hapticd-sim".into())
-                .spawn(move || {
-                    crate::rt::input_thread(
-                        sim.config.rt.inputs_priority(),
-                        sim.config.rt.input_cpu,
-                    );
-                    if let Err(e) = sim.run() {
-                        tracing::error!("simulator: {e}");
-                        stop.store(true, Ordering::Relaxed);
-                    }
-                })?
-        }
-    };
-    let twist = twist_thread::TwistThread {
-        config: config.clone(),
-        twists: twists_tx,
-        shutdown: Arc::clone(&shutdown),
-    };
-    let twist = std::thread::Builder::new()
-        .name("hapticd-twist".into())
-        .spawn(move || {
-            crate::rt::input_thread(twist.config.rt.inputs_priority(), twist.config.rt.input_cpu);
-            twist.run()
-        })?;
-    let perception = PerceptionThread {
-        config: config.clone(),
-        frames: frames_rx,
-        twists: twists_rx,
-        reloads: perception_reload_rx,
-        handoff: handoff_in,
-        recorder: Arc::clone(&shared),
-        counters: Arc::clone(&counters),
-        shutdown: Arc::clone(&shutdown),
-        record: record.clone(),
-    };
-    let perception = std::thread::Builder::new()
-        .name("hapticd-perception".into())
-        .spawn(move || {
-            crate::rt::input_thread(
-                perception.config.rt.inputs_priority(),
-                perception.config.rt.input_cpu,
-            );
-            perception.run()
-        })?;
-    let haptic = HapticThread {
-        config: config.clone(),
-        handoff: handoff_out,
-        reloads: loop_reload_rx,
-        recorder: loop_recorder,
-        counters: Arc::clone(&counters),
-        shutdown: Arc::clone(&shutdown),
-        record,
-    };
-    let haptic = std::thread::Builder::new()
-        .name("hapticd-loop".into())
-        .spawn(move || haptic.run())?;
-
+    let pipeline = Pipeline::spawn(&config, options, &shutdown)?;
     tracing::info!(
         "hapticd running: config {}, ranges from {:?} ({}), services {}/{{force,obstacles,stats,twist}}, model {:?}, law {:?}",
         options.config.display(),
@@ -292,31 +263,10 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         config.haptics.law
     );
 
-    // The reporter runs on its own thread; this one watches the configuration.
-    let reporter_stop = Arc::new(AtomicBool::new(false));
-    let reporter_thread = {
-        let stop = Arc::clone(&reporter_stop);
-        let (prefix, domain) = (config.ipc.prefix.clone(), config.ipc.domain.clone());
-        std::thread::Builder::new()
-            .name("hapticd-report".into())
-            .spawn(move || {
-                // iceoryx2 ports stay on the thread that made them.
-                let stats = Ipc::open(&prefix, &domain, "hapticd-report")
-                    .and_then(|ipc| ipc.stats_publisher().map(|p| (ipc, p)));
-                if let Err(e) = &stats {
-                    tracing::warn!("no {prefix}/stats: {e}");
-                }
-                reporter.run(&stop, |snapshot| {
-                    if let Ok((_, publisher)) = &stats {
-                        let _ = publish(publisher, loop_stats(snapshot));
-                    }
-                });
-                reporter
-            })?
-    };
+    // This thread watches the configuration and the pipeline's threads.
     let mut running = config;
     let mut watcher = Watcher::new(&options.config);
-    while !shutdown.load(Ordering::Relaxed) {
+    while !signalled.load(Ordering::Relaxed) {
         std::thread::sleep(WATCH_EVERY);
         let forced = hangup.swap(false, Ordering::Relaxed);
         let outcome = watcher.check(forced);
@@ -324,52 +274,22 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
             &mut running,
             &options.config,
             outcome,
-            &loop_reload_tx,
-            &perception_reload_tx,
-            &counters,
+            &pipeline.to_loop,
+            &pipeline.to_perception,
+            pipeline.counters(),
         );
-        if !shutdown.load(Ordering::Relaxed)
-            && (haptic.is_finished() || perception.is_finished() || twist.is_finished())
+        if !signalled.load(Ordering::Relaxed)
+            && (shutdown.load(Ordering::Relaxed) || pipeline.any_stopped())
         {
             tracing::error!("a pipeline thread stopped; shutting down");
-            shutdown.store(true, Ordering::Relaxed);
+            break;
         }
     }
+    let unasked = !signalled.load(Ordering::Relaxed);
     tracing::info!("shutting down");
-    shutdown.store(true, Ordering::Relaxed);
-    let recorder = match haptic.join() {
-        Ok(Ok(r)) => Some(r),
-        Ok(Err(e)) => {
-            tracing::error!("haptic loop: {e}");
-            None
-        }
-        Err(_) => {
-            tracing::error!("haptic loop panicked");
-            None
-        }
-    };
-    match perception.join() {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => tracing::error!("perception: {e}"),
-        Err(_) => tracing::error!("perception panicked"),
+    let (summary, result) = pipeline.shutdown(unasked);
+    if result.is_err() && !summary.is_empty() {
+        println!("{summary}");
     }
-    match twist.join() {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => tracing::error!("twist input: {e}"),
-        Err(_) => tracing::error!("the twist thread panicked"),
-    }
-    let _ = ingest.join();
-    if let Some(writer) = record_writer {
-        match writer.join() {
-            Ok(Ok(n)) => tracing::info!("recorded {n} entries"),
-            Ok(Err(e)) => tracing::error!("recording failed: {e}"),
-            Err(_) => tracing::error!("the recorder panicked"),
-        }
-    }
-    reporter_stop.store(true, Ordering::Relaxed);
-    let mut reporter = reporter_thread
-        .join()
-        .map_err(|_| anyhow::anyhow!("the reporter thread panicked"))?;
-    reporter.finish(recorder, monotonic_ns());
-    Ok(reporter.summary())
+    result.map(|()| summary)
 }

@@ -44,6 +44,8 @@ pub struct Counters {
     pub rt_granted: AtomicBool,
     /// Whether `mlockall` succeeded.
     pub memory_locked: AtomicBool,
+    /// Whether the haptic loop was pinned to `rt.cpu`.
+    pub pinned: AtomicBool,
     /// Whether the serial link is up now.
     pub serial_up: AtomicBool,
 }

@@ -89,6 +89,8 @@ pub struct CounterSnapshot {
     pub rt_granted: bool,
     /// Whether `mlockall` succeeded.
     pub memory_locked: bool,
+    /// Whether the haptic loop was pinned to `rt.cpu`.
+    pub pinned: bool,
     /// Whether the serial link is up.
     pub serial_up: bool,
 }
@@ -114,6 +116,7 @@ impl CounterSnapshot {
             reloads: Counters::get(&c.reloads),
             reloads_rejected: Counters::get(&c.reloads_rejected),
             rt_granted: c.rt_granted.load(Ordering::Relaxed),
+            pinned: c.pinned.load(Ordering::Relaxed),
             memory_locked: c.memory_locked.load(Ordering::Relaxed),
             serial_up: c.serial_up.load(Ordering::Relaxed),
         }
