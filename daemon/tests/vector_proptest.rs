@@ -14,7 +14,8 @@
 use hapticd::perception::threat::Threat;
 use hapticd::config::{Config, LawKind};
 use hapticd::haptics::shaping::MAX_DT;
-use hapticd::haptics::tick::{HapticTick, LoopConfig, Snapshot};
+use hapticd::haptics::tick::{HapticTick, LoopConfig};
+use hapticd::perception::snapshot::Snapshot;
 use ipc_types::force::{ForceSample, flags};
 use nalgebra::{Point2, Vector2};
 use proptest::collection::vec;

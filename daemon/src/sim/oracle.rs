@@ -38,7 +38,7 @@
 use super::world::{Shape, World};
 use crate::collision::exact::{ExactModel, ExactPath, Motion};
 use crate::collision::hold::Hold;
-use crate::perception::threat::{Threat, outranks};
+use crate::perception::threat::{Threat, outranks, presence};
 use crate::collision::{Assessment, CollisionModel, SweptPath, Twist};
 use crate::config::{Config, RankBy};
 use crate::haptics::law::Law;
@@ -65,6 +65,8 @@ pub struct Oracle {
     law: Law,
     f_max: f64,
     rank: RankBy,
+    horizon_s: f64,
+    taper_s: f64,
 }
 
 impl Oracle {
@@ -83,6 +85,8 @@ impl Oracle {
             law: Law::from_config(&config.haptics, platform.v_max),
             f_max: config.haptics.f_max,
             rank: config.collision.rank,
+            horizon_s: platform.horizon,
+            taper_s: config.collision.horizon_taper,
         }
     }
 
@@ -92,9 +96,11 @@ impl Oracle {
         self.hold.observe(twist);
         let judged = self.hold.judge(twist);
         let path = self.model.path(&judged.twist);
+        // The same presence taper as the perception's, under the judged twist, before
+        // the times become the real twist's.
         let threat = true_threat(&path, world, pose, self.rank).map(|mut t| {
-            judged.real_threat(&mut t);
-            t
+            t.presence = presence(t.ttc_s, self.horizon_s, self.taper_s);
+            t.with_real_time(&judged)
         });
         Verdict {
             threat,
@@ -105,7 +111,7 @@ impl Oracle {
 
 /// The force for the oracle's threat: the law at its path length and approach speed,
 /// scaled by its presence, within [0, f_max]; 0 without a threat or for a non-finite
-/// value. This is the one place to change when the presence taper is computed.
+/// value.
 pub fn oracle_force(law: &Law, f_max: f64, threat: Option<&Threat>) -> f64 {
     let f = threat.map_or(0.0, |t| {
         law.force(t.path_length_m, t.approach_speed_mps) * t.presence
