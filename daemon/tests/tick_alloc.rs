@@ -84,6 +84,8 @@ fn ten_thousand_ticks_allocate_nothing() {
             frame_arrival_ns: if fresh { frame } else { t0 + 5_999 * MS },
             twist_ns: if fresh { now } else { t0 + 5_999 * MS },
             link_up: true,
+            // Now and then a refused twist, so the FAULT path is counted too.
+            twist_refused: k % 1000 < 10,
         }
     };
     // Warm up, then count.

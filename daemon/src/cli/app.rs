@@ -507,6 +507,12 @@ fn run_replay(file: &std::path::Path, realtime: bool, out: Option<&std::path::Pa
             return ExitCode::FAILURE;
         }
     };
+    if let Some(line) = recording.cut_off {
+        eprintln!(
+            "hapticd replay: {}: line {line} is cut off and left out; replaying the entries before it",
+            file.display()
+        );
+    }
     let replayed = crate::record::replay::replay(&recording, realtime);
     if let Some(path) = out {
         let mut text = String::new();

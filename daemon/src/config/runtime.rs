@@ -34,6 +34,10 @@ pub struct SourceConfig {
     pub ranges: RangeSource,
     /// Where the twist comes from.
     pub twist: TwistSource,
+    /// A twist beyond this multiple of what the platform can do (`v_max` for v_x and
+    /// v_y, `v_max / (l1 + l2)` for ω_z), or not finite, is refused and counted, and
+    /// the force samples say FAULT while it lasts.
+    pub twist_limit: f64,
 }
 
 impl Default for SourceConfig {
@@ -41,6 +45,7 @@ impl Default for SourceConfig {
         Self {
             ranges: RangeSource::Sim,
             twist: TwistSource::Sim,
+            twist_limit: 3.0,
         }
     }
 }
@@ -189,6 +194,8 @@ impl SourceConfig {
                 "\"sim\" needs source.ranges = \"sim\": the virtual operator drives the simulated platform",
             );
         }
+        // Below 1 the platform's own top speed would be refused.
+        v.within(format!("{key}.twist_limit"), self.twist_limit, 1.0..=100.0);
     }
 }
 

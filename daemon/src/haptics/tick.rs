@@ -30,6 +30,8 @@ pub struct Snapshot {
     pub twist_ns: u64,
     /// Whether the serial link is up.
     pub link_up: bool,
+    /// Whether the newest twist was refused (`source.twist_limit`): FAULT.
+    pub twist_refused: bool,
 }
 
 /// The reloadable settings of the loop, all `Copy`, so a reload reaches the tick
@@ -207,6 +209,9 @@ impl HapticTick {
         if stale_twist {
             f |= flags::STALE_TWIST;
         }
+        if snap.twist_refused {
+            f |= flags::FAULT;
+        }
         let direction = snap
             .threat
             .map_or_else(nalgebra::Vector2::zeros, |t| t.direction);
@@ -266,6 +271,7 @@ mod tests {
             frame_arrival_ns: now,
             twist_ns: now,
             link_up: true,
+            twist_refused: false,
         }
     }
 

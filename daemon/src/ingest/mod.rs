@@ -50,6 +50,7 @@ mod handshake;
 mod link;
 mod sink;
 mod stage;
+pub mod twist;
 
 pub use backoff::Backoff;
 pub use error::IngestError;

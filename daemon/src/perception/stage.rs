@@ -35,6 +35,14 @@ impl PerceptionStage {
     pub fn twist(&mut self, twist: Twist, received_ns: u64) {
         self.perception.take_twist(twist, received_ns);
         self.snapshot.twist_ns = received_ns;
+        self.snapshot.twist_refused = false;
+    }
+
+    /// A twist was refused (`source.twist_limit`): the dead reckoning never sees it,
+    /// the last accepted twist ages towards stale, and the loop says FAULT until an
+    /// accepted one comes.
+    pub fn twist_refused(&mut self) {
+        self.snapshot.twist_refused = true;
     }
 
     /// The serial link came up or went down.

@@ -5,9 +5,14 @@
 //! the result is deterministic and can be compared with what the daemon did live.
 //!
 //! The file is JSON Lines: a header `{"hapticd_record":1,"config":"<TOML>"}`, then one
-//! entry per line, `{"t":<ns>,"k":"frame"|"twist"|"link"|"eval"|"force",…}`. Frames
-//! are kept as their wire bytes, in hex, and decoded again on replay by the real
-//! decoder.
+//! entry per line, `{"t":<ns>,"k":"frame"|"twist"|"twist_refused"|"link"|"eval"|"force",…}`.
+//! Frames are kept as their wire bytes, in hex, and decoded again on replay by the
+//! real decoder.
+//!
+//! Each entry is written as one whole line. When a write fails (a full disk, say) the
+//! writer says so at once, stops recording and sets [`RecordTx::failed`]; the daemon
+//! runs on and exits non-zero at the end. What was written up to the failure replays:
+//! a cut-off last line is left out with a warning.
 
 pub mod replay;
 
@@ -18,8 +23,9 @@ use ipc_types::force::ForceSample;
 use ipc_types::wire::{MAX_FRAME_LEN, RangeFrame, encode_range_frame};
 use serde_json::json;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The version in the header line.
 pub const FORMAT_VERSION: u64 = 1;
@@ -39,6 +45,11 @@ pub enum Entry {
     Twist {
         /// The twist.
         twist: Twist,
+        /// Receipt (ns).
+        received_ns: u64,
+    },
+    /// A twist refused as not finite or impossible (`source.twist_limit`).
+    TwistRefused {
         /// Receipt (ns).
         received_ns: u64,
     },
@@ -65,15 +76,21 @@ pub enum Entry {
 pub struct RecordTx {
     tx: Sender<Entry>,
     counters: Arc<Counters>,
+    failed: Arc<AtomicBool>,
 }
 
 impl RecordTx {
-    /// Hands an entry to the writer.
+    /// Hands an entry to the writer. Once the writer has failed, entries go nowhere.
     #[inline]
     pub fn send(&self, entry: Entry) {
         if let Err(TrySendError::Full(_)) = self.tx.try_send(entry) {
             Counters::bump(&self.counters.record_dropped);
         }
+    }
+
+    /// Whether writing the recording failed and it stopped.
+    pub fn failed(&self) -> bool {
+        self.failed.load(Ordering::Relaxed)
     }
 }
 
@@ -96,6 +113,7 @@ pub fn entry_json(entry: &Entry) -> serde_json::Value {
         Entry::Twist { twist, received_ns } => {
             json!({"t": received_ns, "k": "twist", "vx": twist.vx, "vy": twist.vy, "wz": twist.wz})
         }
+        Entry::TwistRefused { received_ns } => json!({"t": received_ns, "k": "twist_refused"}),
         Entry::Link { up, at_ns } => json!({"t": at_ns, "k": "link", "up": up}),
         Entry::Eval { at_ns, now_ns } => json!({"t": at_ns, "k": "eval", "now": now_ns}),
         Entry::Force(s) => json!({
@@ -106,13 +124,75 @@ pub fn entry_json(entry: &Entry) -> serde_json::Value {
     }
 }
 
+/// Why the recording stopped early.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: writing the recording failed after {written} entries: {source}")]
+pub struct RecordError {
+    /// The recording.
+    pub path: PathBuf,
+    /// Entries written whole before the failure.
+    pub written: u64,
+    /// The failure.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Writes whole lines; on the first failure, says so at once and stops.
+struct Writer {
+    out: Option<BufWriter<std::fs::File>>,
+    path: PathBuf,
+    written: u64,
+    failed: Arc<AtomicBool>,
+}
+
+impl Writer {
+    fn fail(&mut self, source: std::io::Error) -> RecordError {
+        self.failed.store(true, Ordering::Relaxed);
+        // The buffer is dropped unflushed: what is in it would only add to a cut line.
+        if let Some(out) = self.out.take() {
+            let _ = out.into_parts();
+        }
+        let e = RecordError {
+            path: self.path.clone(),
+            written: self.written,
+            source,
+        };
+        tracing::error!("{e}; recording stopped, the daemon runs on and will exit non-zero");
+        e
+    }
+
+    fn line(&mut self, line: &str) -> Result<(), RecordError> {
+        let Some(out) = self.out.as_mut() else {
+            return Ok(());
+        };
+        let result = out
+            .write_all(line.as_bytes())
+            .and_then(|()| out.write_all(b"\n"));
+        match result {
+            Ok(()) => {
+                self.written += 1;
+                Ok(())
+            }
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), RecordError> {
+        match self.out.as_mut().map(BufWriter::flush) {
+            Some(Err(e)) => Err(self.fail(e)),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Starts the writer thread for `path`, with the running configuration in the
-/// header; returns the sender and the thread, which ends when every sender is gone.
+/// header; returns the sender and the thread, which ends when every sender is gone,
+/// or at the first write that fails (after logging it).
 pub fn start(
     path: &Path,
     config_toml: &str,
     counters: Arc<Counters>,
-) -> std::io::Result<(RecordTx, std::thread::JoinHandle<std::io::Result<u64>>)> {
+) -> std::io::Result<(RecordTx, std::thread::JoinHandle<Result<u64, RecordError>>)> {
     let file = std::fs::File::create(path)?;
     let mut out = BufWriter::new(file);
     writeln!(
@@ -120,28 +200,41 @@ pub fn start(
         "{}",
         json!({"hapticd_record": FORMAT_VERSION, "config": config_toml})
     )?;
+    // A disk too full for the header is refused at start.
+    out.flush()?;
+    let failed = Arc::new(AtomicBool::new(false));
+    let mut writer = Writer {
+        out: Some(out),
+        path: path.to_owned(),
+        written: 0,
+        failed: Arc::clone(&failed),
+    };
     let (tx, rx): (Sender<Entry>, Receiver<Entry>) = crossbeam_channel::bounded(CHANNEL);
     let handle = std::thread::Builder::new()
         .name("hapticd-record".into())
         .spawn(move || {
             // Polls rather than blocks: a receiver blocked on the channel would make
             // every send from the 1 kHz loop take the channel's waker lock to wake it.
-            let mut n = 0;
+            // On failure the receiver goes with the thread, so later sends are no-ops.
             loop {
                 match rx.try_recv() {
-                    Ok(entry) => {
-                        writeln!(out, "{}", entry_json(&entry))?;
-                        n += 1;
-                    }
+                    Ok(entry) => writer.line(&entry_json(&entry).to_string())?,
                     Err(crossbeam_channel::TryRecvError::Empty) => {
-                        out.flush()?;
+                        writer.flush()?;
                         std::thread::sleep(std::time::Duration::from_millis(5));
                     }
                     Err(crossbeam_channel::TryRecvError::Disconnected) => break,
                 }
             }
-            out.flush()?;
-            Ok(n)
+            writer.flush()?;
+            Ok(writer.written)
         })?;
-    Ok((RecordTx { tx, counters }, handle))
+    Ok((
+        RecordTx {
+            tx,
+            counters,
+            failed,
+        },
+        handle,
+    ))
 }

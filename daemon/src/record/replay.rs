@@ -1,5 +1,9 @@
 //! `hapticd replay FILE`: the recorded inputs through the perception stage and the
 //! tick, on the recorded clock. The same file always gives the same force samples.
+//!
+//! A recording cut off in the middle of its last line (the disk filled, the daemon
+//! was killed) replays up to its last whole entry; the cut line is left out and
+//! counted in [`Recording::cut_off`].
 
 use super::FORMAT_VERSION;
 use crate::collision::Twist;
@@ -37,6 +41,8 @@ pub struct Recording {
     pub config: Config,
     /// The entries, in the order of their time stamps.
     pub entries: Vec<(u64, Item)>,
+    /// The 1-based number of a cut-off last line that was left out, if there was one.
+    pub cut_off: Option<usize>,
 }
 
 /// One replayable entry.
@@ -46,6 +52,8 @@ pub enum Item {
     Frame(Vec<u8>),
     /// A twist received then.
     Twist(Twist),
+    /// A twist refused then (`source.twist_limit`).
+    TwistRefused,
     /// The link came up or went down.
     Link(bool),
     /// The perception stage evaluated at `now` and handed over then.
@@ -98,11 +106,22 @@ impl Recording {
         let config =
             Config::from_toml_str(config_text).map_err(|e| ReplayError::Config(e.to_string()))?;
         let mut entries = Vec::new();
+        let mut cut_off = None;
+        // Every whole line ends with a newline; only the last can be without one.
+        let last = text.lines().count().saturating_sub(1);
+        let unterminated = !text.ends_with('\n');
         for (i, line) in lines {
             if line.trim().is_empty() {
                 continue;
             }
-            let v: Value = serde_json::from_str(line).map_err(|e| bad(i, &e.to_string()))?;
+            let v: Value = match serde_json::from_str(line) {
+                Ok(v) => v,
+                Err(_) if i == last && unterminated => {
+                    cut_off = Some(i + 1);
+                    break;
+                }
+                Err(e) => return Err(bad(i, &e.to_string())),
+            };
             let t = v["t"].as_u64().ok_or_else(|| bad(i, "no time stamp"))?;
             let num = |k: &str| v[k].as_f64().ok_or_else(|| bad(i, &format!("no {k}")));
             let item = match v["k"].as_str() {
@@ -113,6 +132,7 @@ impl Recording {
                         .ok_or_else(|| bad(i, "bad frame bytes"))?,
                 ),
                 Some("twist") => Item::Twist(Twist::new(num("vx")?, num("vy")?, num("wz")?)),
+                Some("twist_refused") => Item::TwistRefused,
                 Some("link") => Item::Link(v["up"].as_bool().ok_or_else(|| bad(i, "no up"))?),
                 Some("eval") => Item::Eval(v["now"].as_u64().ok_or_else(|| bad(i, "no now"))?),
                 Some("force") => Item::Force(RecordedForce {
@@ -126,7 +146,11 @@ impl Recording {
         }
         // Two threads wrote the file; their entries interleave slightly out of order.
         entries.sort_by_key(|(t, _)| *t);
-        Ok(Self { config, entries })
+        Ok(Self {
+            config,
+            entries,
+            cut_off,
+        })
     }
 }
 
@@ -166,6 +190,7 @@ pub fn replay(rec: &Recording, pace: bool) -> Vec<Replayed> {
                 }
             }),
             Item::Twist(twist) => stage.twist(*twist, *t),
+            Item::TwistRefused => stage.twist_refused(),
             Item::Link(up) => stage.link(*up),
             Item::Eval(now) => snapshot = stage.evaluate(*now),
             Item::Force(recorded) => {

@@ -238,6 +238,7 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
     let twist = twist_thread::TwistThread {
         config: config.clone(),
         twists: twists_tx,
+        counters: Arc::clone(&counters),
         shutdown: Arc::clone(&shutdown),
     };
     let twist = std::thread::Builder::new()

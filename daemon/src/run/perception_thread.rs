@@ -150,11 +150,21 @@ impl PerceptionThread {
                 changed |= take(event, &mut stage);
             }
             if let Some(t) = twists.try_iter().last().or(twist) {
-                stage.twist(t.twist, t.received_ns);
+                if t.refused {
+                    stage.twist_refused();
+                } else {
+                    stage.twist(t.twist, t.received_ns);
+                }
                 if let Some(r) = &self.record {
-                    r.send(Entry::Twist {
-                        twist: t.twist,
-                        received_ns: t.received_ns,
+                    r.send(if t.refused {
+                        Entry::TwistRefused {
+                            received_ns: t.received_ns,
+                        }
+                    } else {
+                        Entry::Twist {
+                            twist: t.twist,
+                            received_ns: t.received_ns,
+                        }
                     });
                 }
                 changed = true;

@@ -10,6 +10,7 @@
 use crate::collision::Twist;
 use crate::config::{Config, TwistSource};
 use crate::ingest::IngestEvent;
+use crate::ingest::twist::TwistLimits;
 use crate::ipc::{Ipc, IpcError, receive_newest};
 use crate::rt::sleep_until;
 use crate::sim::operator::Operator;
@@ -88,6 +89,7 @@ impl SimThread {
         });
         self.counters.serial_up.store(true, Ordering::Relaxed);
         let step_ns = step_ns(self.config.sim.twist_period);
+        let limits = TwistLimits::from_config(&self.config);
         let mut laps = 0u64;
         while !self.shutdown.load(Ordering::Relaxed) {
             let mut sim = Simulator::new(&scenario, &self.config)?;
@@ -114,7 +116,14 @@ impl SimThread {
                 } else if let Some(t) = &twists
                     && let Ok(Some(t)) = receive_newest(t)
                 {
-                    command = Twist::new(t.vx_mps, t.vy_mps, t.wz_radps);
+                    // A refused twist is not driven: the simulated base controller
+                    // stops, as the real one should. The twist thread counts it.
+                    let twist = Twist::new(t.vx_mps, t.vy_mps, t.wz_radps);
+                    command = if limits.check(&twist).is_ok() {
+                        twist
+                    } else {
+                        Twist::default()
+                    };
                 }
                 let step = sim.step(step_ns, command);
                 for f in step.frames() {

@@ -5,10 +5,17 @@
 //! sample (as [`crate::ipc::TwistOut`] does) wakes it at once; one that only publishes
 //! is found within [`FALLBACK`], so any iceoryx2 publisher works. Once twists come with
 //! notifications the thread looks without one only every [`NOTIFIED_FALLBACK`].
+//!
+//! Every twist passes [`TwistLimits`] here, where it enters (issue 11, item 8): a
+//! refused one is counted in `twists_refused`, logged once per run of refusals, and
+//! handed on only as "refused", so the dead reckoning never sees it and the loop says
+//! FAULT until an accepted twist comes.
 
 use crate::collision::Twist;
 use crate::config::Config;
+use crate::ingest::twist::TwistLimits;
 use crate::ipc::{Ipc, IpcError};
+use crate::telemetry::Counters;
 use crate::time::monotonic_ns;
 use crossbeam_channel::Sender;
 use std::sync::Arc;
@@ -27,6 +34,8 @@ pub struct Received {
     pub twist: Twist,
     /// When it was received (CLOCK_MONOTONIC ns).
     pub received_ns: u64,
+    /// Refused by [`TwistLimits`]: `twist` must not be used.
+    pub refused: bool,
 }
 
 /// Everything the thread needs, moved into it.
@@ -35,6 +44,8 @@ pub struct TwistThread {
     pub config: Config,
     /// Where the twists go.
     pub twists: Sender<Received>,
+    /// The daemon's counters (`twists_refused`).
+    pub counters: Arc<Counters>,
     /// Set to stop.
     pub shutdown: Arc<AtomicBool>,
 }
@@ -48,7 +59,9 @@ impl TwistThread {
             "hapticd-twist",
         )?;
         let input = ipc.twist_in()?;
+        let limits = TwistLimits::from_config(&self.config);
         let mut timeout = FALLBACK;
+        let mut refusing = false;
         while !self.shutdown.load(Ordering::Relaxed) {
             let (twist, notified) = input.wait(timeout)?;
             let Some(t) = twist else {
@@ -60,9 +73,23 @@ impl TwistThread {
             } else {
                 FALLBACK
             };
+            let twist = Twist::new(t.vx_mps, t.vy_mps, t.wz_radps);
+            let verdict = limits.check(&twist);
+            match (&verdict, refusing) {
+                (Err(why), false) => {
+                    tracing::warn!("twist refused: {why}; the force says FAULT until a sane one");
+                }
+                (Ok(()), true) => tracing::info!("twists are sane again"),
+                _ => {}
+            }
+            refusing = verdict.is_err();
+            if refusing {
+                Counters::bump(&self.counters.twists_refused);
+            }
             let received = Received {
-                twist: Twist::new(t.vx_mps, t.vy_mps, t.wz_radps),
+                twist: if refusing { Twist::default() } else { twist },
                 received_ns: monotonic_ns(),
+                refused: refusing,
             };
             // The newest twist is what counts: when the perception thread is behind,
             // one that cannot be queued is dropped.

@@ -261,8 +261,8 @@ fn report_line(s: &StatsSnapshot) -> String {
     }
     let _ = write!(
         line,
-        " dropped={} reconnects={} stale={}",
-        c.frames_dropped, c.reconnects, c.stale_events
+        " dropped={} reconnects={} stale={} twists_refused={}",
+        c.frames_dropped, c.reconnects, c.stale_events, c.twists_refused
     );
     if s.unheld > 0 {
         let _ = write!(line, " unheld={}", s.unheld);

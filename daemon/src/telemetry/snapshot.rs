@@ -85,6 +85,8 @@ pub struct CounterSnapshot {
     pub reloads: u64,
     /// Configuration reloads refused as invalid.
     pub reloads_rejected: u64,
+    /// Twists refused as not finite or beyond `source.twist_limit`.
+    pub twists_refused: u64,
     /// Whether SCHED_FIFO was granted to the haptic loop.
     pub rt_granted: bool,
     /// Whether `mlockall` succeeded.
@@ -113,6 +115,7 @@ impl CounterSnapshot {
             publish_failures: Counters::get(&c.publish_failures),
             reloads: Counters::get(&c.reloads),
             reloads_rejected: Counters::get(&c.reloads_rejected),
+            twists_refused: Counters::get(&c.twists_refused),
             rt_granted: c.rt_granted.load(Ordering::Relaxed),
             memory_locked: c.memory_locked.load(Ordering::Relaxed),
             serial_up: c.serial_up.load(Ordering::Relaxed),
@@ -138,7 +141,7 @@ impl CounterSnapshot {
     }
 
     /// Every numeric counter with its field name, in declaration order.
-    pub fn numbered(&self) -> [(&'static str, u64); 16] {
+    pub fn numbered(&self) -> [(&'static str, u64); 17] {
         [
             ("ticks", self.ticks),
             ("missed_ticks", self.missed_ticks),
@@ -156,6 +159,7 @@ impl CounterSnapshot {
             ("publish_failures", self.publish_failures),
             ("reloads", self.reloads),
             ("reloads_rejected", self.reloads_rejected),
+            ("twists_refused", self.twists_refused),
         ]
     }
 }
@@ -231,6 +235,6 @@ mod tests {
         assert_eq!(s.frames_rejected(), c.frames_rejected());
         assert_eq!(s.frames_rejected(), 2);
         assert!(s.serial_up && !s.rt_granted);
-        assert_eq!(s.numbered().len(), 16);
+        assert_eq!(s.numbered().len(), 17);
     }
 }
