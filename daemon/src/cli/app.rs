@@ -1,7 +1,7 @@
 //! The `hapticd` command line: one binary, subcommands (SPEC §12). The binary's
 //! `main` is only a call of [`main`] here, so the end-to-end tests run exactly this.
 
-use super::{check_config, feed, geometry, listen};
+use super::{check_config, feed, geometry, listen, numbers};
 use crate::collision::Twist;
 use crate::config::{BearingMode, Config, ModelKind};
 use anyhow::Context;
@@ -48,8 +48,9 @@ enum Command {
     Listen {
         #[command(flatten)]
         services: ServiceArgs,
-        /// Watchdog timeout in seconds (default: the configuration's ipc.driver_timeout).
-        #[arg(long)]
+        /// Watchdog timeout in seconds, above 0 and at most 10 (default: the
+        /// configuration's ipc.driver_timeout).
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::timeout)]
         timeout: Option<f64>,
         /// Print every sample and watchdog event as one JSON object per line.
         #[arg(long)]
@@ -58,7 +59,7 @@ enum Command {
         #[arg(long)]
         count: Option<u64>,
         /// Stop after this many seconds.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::positive)]
         duration: Option<f64>,
     },
     /// Query the collision models; prints one JSON object.
@@ -76,16 +77,16 @@ enum Command {
         #[arg(long)]
         port: PathBuf,
         /// Distance of the wall ahead (m).
-        #[arg(long, default_value_t = 1.2)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 1.2, value_parser = numbers::positive)]
         wall: f64,
-        /// Frames per second.
-        #[arg(long, default_value_t = 20.0)]
+        /// Frames per second, 0.1 to 1000.
+        #[arg(long, allow_negative_numbers = true, default_value_t = 20.0, value_parser = numbers::rate)]
         rate: f64,
-        /// Forward speed to publish (m/s).
-        #[arg(long, allow_negative_numbers = true, default_value_t = 0.3)]
+        /// Forward speed to publish (m/s), within source.twist_limit.
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.3, value_parser = numbers::finite)]
         vx: f64,
-        /// Yaw rate to publish (rad/s).
-        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+        /// Yaw rate to publish (rad/s), within source.twist_limit.
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0, value_parser = numbers::finite)]
         wz: f64,
         /// Take prefix and domain from this configuration.
         #[arg(long)]
@@ -187,22 +188,22 @@ enum BearingArg {
 #[command(group = clap::ArgGroup::new("motion").required(true).multiple(true))]
 struct Motion {
     /// Forward speed (m/s).
-    #[arg(long, allow_negative_numbers = true, group = "motion")]
+    #[arg(long, allow_negative_numbers = true, group = "motion", value_parser = numbers::finite)]
     vx: Option<f64>,
     /// Yaw rate, counter-clockwise (rad/s).
-    #[arg(long, allow_negative_numbers = true, requires = "vx")]
+    #[arg(long, allow_negative_numbers = true, requires = "vx", value_parser = numbers::finite)]
     wz: Option<f64>,
     /// Thesis only: radius of motion (m), instead of --vx/--wz.
-    #[arg(long, group = "motion", conflicts_with_all = ["vx", "wz"], requires = "quadrant")]
+    #[arg(long, allow_negative_numbers = true, group = "motion", conflicts_with_all = ["vx", "wz"], requires = "quadrant", value_parser = numbers::positive)]
     rcor: Option<f64>,
     /// Thesis only: quadrant of motion, 1 to 4, with --rcor.
     #[arg(long, requires = "rcor")]
     quadrant: Option<u8>,
     /// Exact only: sideways speed (m/s).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, value_parser = numbers::finite)]
     vy: Option<f64>,
     /// Exact only: warning time (s); default from the configuration.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = numbers::positive)]
     horizon: Option<f64>,
 }
 
@@ -212,13 +213,13 @@ enum PlotWhat {
     /// obstacles marked by whether each model has them in the path.
     Area {
         /// Forward speed (m/s).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::finite)]
         vx: f64,
         /// Yaw rate (rad/s).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::finite)]
         wz: f64,
         /// Sideways speed (m/s).
-        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0, value_parser = numbers::finite)]
         vy: f64,
         /// An obstacle X,Y (m); repeat for more.
         #[arg(long = "obstacle", value_parser = parse_point, allow_hyphen_values = true)]
@@ -230,7 +231,7 @@ enum PlotWhat {
     /// Each force law's force against path length.
     Laws {
         /// Approach speed the laws are drawn at (m/s).
-        #[arg(long, default_value_t = 0.3)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.3, value_parser = numbers::non_negative)]
         speed: f64,
         /// Output file, .svg or .png.
         #[arg(long)]
@@ -272,16 +273,16 @@ enum GeometryQuery {
         #[arg(long)]
         sensor: u8,
         /// Measured range (m).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::non_negative)]
         range: f64,
         /// Forward speed (m/s).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::finite)]
         vx: f64,
         /// Yaw rate (rad/s).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = numbers::finite)]
         wz: f64,
         /// Sideways speed (m/s); the exact model uses it.
-        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0, value_parser = numbers::finite)]
         vy: f64,
         /// Where in the beam the obstacle is assumed (default: the configuration's).
         #[arg(long, value_enum)]
@@ -296,7 +297,7 @@ fn parse_point(s: &str) -> Result<Point2<f64>, String> {
     let (x, y) = s
         .split_once(',')
         .ok_or_else(|| format!("expected X,Y, got {s:?}"))?;
-    let parse = |v: &str| v.trim().parse::<f64>().map_err(|e| format!("{v:?}: {e}"));
+    let parse = |v: &str| numbers::finite(v).map_err(|e| format!("{v:?}: {e}"));
     Ok(Point2::new(parse(x)?, parse(y)?))
 }
 
@@ -415,6 +416,10 @@ fn run_feed(
         Ok(c) => c,
         Err(code) => return code,
     };
+    if let Err(e) = feed::check_twist(&base, twist) {
+        eprintln!("hapticd feed: {e}");
+        return ExitCode::from(2);
+    }
     let stop = match stop_on_signals() {
         Ok(s) => s,
         Err(code) => return code,
@@ -564,6 +569,7 @@ fn run_listen(
         },
         count,
         duration,
+        priority: base.rt.priority,
     };
     let stop = match stop_on_signals() {
         Ok(s) => s,
@@ -675,7 +681,12 @@ pub fn main() -> ExitCode {
             }
             Err(e) => {
                 eprintln!("hapticd geometry: {e:#}");
-                ExitCode::FAILURE
+                // A number out of range is bad input, as a bad flag is to clap.
+                if e.downcast_ref::<geometry::GeometryError>().is_some() {
+                    ExitCode::from(2)
+                } else {
+                    ExitCode::FAILURE
+                }
             }
         },
         Command::CheckConfig { file } => match check_config::check(&file) {

@@ -3,6 +3,9 @@
 //! wall at a fixed distance ahead to a serial device (one end of a pseudo-terminal
 //! pair) and publishes a constant twist on `<prefix>/twist`.
 
+use crate::collision::Twist;
+use crate::config::Config;
+use crate::ingest::twist::TwistLimits;
 use crate::ipc::{Ipc, IpcError};
 use crate::time::monotonic_ns;
 use ipc_types::twist::TwistSample;
@@ -35,6 +38,14 @@ pub fn wall_frame(seq: u16, ahead_m: f64) -> Vec<u8> {
     let mut buf = [0u8; MAX_FRAME_LEN];
     let n = encode_range_frame(&f, &mut buf).unwrap_or(0);
     buf[..n].to_vec()
+}
+
+/// Refuses a twist that the daemon would refuse (`source.twist_limit`), naming its
+/// flag, so `feed` cannot publish what can never reach the hand.
+pub fn check_twist(config: &Config, (vx, vy, wz): (f64, f64, f64)) -> Result<(), String> {
+    TwistLimits::from_config(config)
+        .check(&Twist::new(vx, vy, wz))
+        .map_err(|e| format!("--{e}"))
 }
 
 /// What `hapticd feed` is asked to do.

@@ -6,6 +6,7 @@ use crate::collision::exact::ExactModel;
 use crate::collision::thesis::{Quadrant, ThesisArea, ThesisModel};
 use crate::collision::{CollisionModel, Model, SweptPath, Twist};
 use crate::config::{BearingMode, Config, ModelKind};
+use crate::ingest::twist::TwistLimits;
 use crate::platform::Platform;
 use nalgebra::Point2;
 use serde_json::{Value, json};
@@ -44,6 +45,9 @@ pub enum GeometryError {
     /// An input is not finite.
     #[error("{0} must be a finite number")]
     NotFinite(&'static str),
+    /// A number is out of its range; the message names the flag.
+    #[error("{0}")]
+    Range(String),
 }
 
 fn num(x: f64) -> Value {
@@ -66,10 +70,22 @@ fn finite(name: &'static str, x: f64) -> Result<f64, GeometryError> {
     }
 }
 
+/// A twist the daemon would refuse (`source.twist_limit`) has no answer either: with
+/// `--vx 1e160` the exact model said `in_path: true` with no path length.
+fn drivable(config: &Config, twist: Twist) -> Result<Twist, GeometryError> {
+    TwistLimits::from_config(config)
+        .check(&twist)
+        .map_err(|e| GeometryError::Range(format!("--{e}")))?;
+    Ok(twist)
+}
+
 fn thesis_area(config: &Config, motion: ThesisMotion) -> Result<Option<ThesisArea>, GeometryError> {
     let model = ThesisModel::new(&Platform::from_config(config));
     match motion {
-        ThesisMotion::Twist { vx, wz } => Ok(model.area(finite("--vx", vx)?, finite("--wz", wz)?)),
+        ThesisMotion::Twist { vx, wz } => {
+            drivable(config, Twist::new(vx, 0.0, wz))?;
+            Ok(model.area(finite("--vx", vx)?, finite("--wz", wz)?))
+        }
         ThesisMotion::Radius { r_cor, quadrant } => {
             let q = Quadrant::from_number(quadrant).ok_or(GeometryError::Quadrant(quadrant))?;
             if !(r_cor.is_finite() && r_cor > 0.0) {
@@ -120,12 +136,13 @@ pub fn exact_point(
     at: Point2<f64>,
 ) -> Result<Value, GeometryError> {
     let platform = Platform::from_config(config);
-    let horizon = finite("--horizon", horizon.unwrap_or(platform.horizon))?;
-    let twist = Twist::new(
-        finite("--vx", twist.vx)?,
-        finite("--vy", twist.vy)?,
-        finite("--wz", twist.wz)?,
-    );
+    let horizon = horizon.unwrap_or(platform.horizon);
+    if !(horizon.is_finite() && horizon > 0.0) {
+        return Err(GeometryError::Range(format!(
+            "--horizon must be finite and > 0 (got {horizon})"
+        )));
+    }
+    let twist = drivable(config, twist)?;
     let at = Point2::new(finite("--at", at.x)?, finite("--at", at.y)?);
     let a = ExactModel::new(platform.footprint, horizon)
         .path(&twist)
@@ -153,11 +170,12 @@ pub fn reading(
     if platform.sensor(sensor).is_none() {
         return Err(GeometryError::Sensor(sensor));
     }
-    let twist = Twist::new(
-        finite("--vx", twist.vx)?,
-        finite("--vy", twist.vy)?,
-        finite("--wz", twist.wz)?,
-    );
+    let twist = drivable(config, twist)?;
+    if !(range.is_finite() && range >= 0.0) {
+        return Err(GeometryError::Range(format!(
+            "--range must be finite and >= 0 (got {range})"
+        )));
+    }
     let beam = BeamModel {
         mode: bearing,
         ..BeamModel::from_config(config)
@@ -215,8 +233,13 @@ mod tests {
         );
         assert_eq!(
             exact_point(&c, Twist::new(f64::NAN, 0.0, 0.0), None, Point2::origin()),
-            Err(GeometryError::NotFinite("--vx"))
+            Err(GeometryError::Range("--vx is not finite (NaN)".into()))
         );
+        // Item 10: `--vx 1e160` said `in_path: true` with no path length.
+        assert!(matches!(
+            exact_point(&c, Twist::new(1e160, 0.0, 0.0), None, Point2::new(1.5, 0.0)),
+            Err(GeometryError::Range(why)) if why.starts_with("--vx = ")
+        ));
     }
 
     #[test]

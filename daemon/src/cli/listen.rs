@@ -2,6 +2,9 @@
 //! as an Omega driver would, hands every force to a [`HapticDevice`], measures the
 //! publish-to-receive latency, and holds its own watchdog: no fresh sample for
 //! `driver_timeout` means zero force, said once.
+//!
+//! As a real driver would, it takes SCHED_FIFO (at `rt.priority`) when it can, so a
+//! busy machine does not delay its watchdog past the timeout (issue 11, item 9).
 
 use crate::ipc::{Ipc, IpcError};
 use crate::time::{NS_PER_S, monotonic_ns, secs_to_ns};
@@ -57,6 +60,8 @@ pub struct ListenOptions {
     pub count: Option<u64>,
     /// Stop after this many seconds.
     pub duration: Option<f64>,
+    /// SCHED_FIFO priority of the listening thread; 0 keeps the normal scheduler.
+    pub priority: u8,
 }
 
 /// What the listener saw, for its summary.
@@ -108,6 +113,17 @@ pub fn listen(
     device: &mut dyn HapticDevice,
     stop: &Arc<AtomicBool>,
 ) -> Result<ListenSummary, IpcError> {
+    if options.priority > 0 {
+        match crate::rt::set_fifo(options.priority) {
+            Ok(()) => {
+                let _ = crate::rt::minimal_timer_slack();
+            }
+            Err(e) => eprintln!(
+                "hapticd listen: SCHED_FIFO priority {} refused ({e}); the watchdog runs under the normal scheduler",
+                options.priority
+            ),
+        }
+    }
     let ipc = Ipc::open(&options.prefix, &options.domain, "hapticd-listen")?;
     ipc.cleanup_dead_nodes();
     let subscriber = ipc.force_subscriber()?;

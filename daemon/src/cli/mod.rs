@@ -6,3 +6,4 @@ pub mod check_config;
 pub mod feed;
 pub mod geometry;
 pub mod listen;
+pub mod numbers;

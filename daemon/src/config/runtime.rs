@@ -305,6 +305,13 @@ impl IpcConfig {
                 ),
             );
         }
+        // Beyond 10 s the driver's watchdog is as good as off (issue 11, item 9).
         v.positive(format!("{key}.driver_timeout"), self.driver_timeout);
+        if self.driver_timeout.is_finite() && self.driver_timeout > 10.0 {
+            v.error(
+                format!("{key}.driver_timeout"),
+                format!("must be at most 10 s (got {})", self.driver_timeout),
+            );
+        }
     }
 }
