@@ -42,3 +42,236 @@ fn an_absurd_twist_is_refused_flagged_and_does_not_poison_the_dead_reckoning() {
         .find(|l| l.contains("twist refused"))
         .expect("the refusal is logged");
 }
+
+/// Runs `hapticd args…` and asserts that it refuses the input with exit 2 and a
+/// message naming `flag`, without a panic.
+fn refused(args: &[&str], flag: &str) {
+    // `--flag=-inf`: clap takes "-inf" after a space for a cluster of short flags.
+    let mut joined: Vec<String> = Vec::new();
+    for a in args {
+        match joined.last_mut() {
+            Some(prev) if prev.starts_with("--") && a.starts_with('-') && !a.starts_with("--") => {
+                *prev = format!("{prev}={a}");
+            }
+            _ => joined.push((*a).to_owned()),
+        }
+    }
+    let args: Vec<&str> = joined.iter().map(String::as_str).collect();
+    let args = &args[..];
+    let out = support::hapticd(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(flag), "{args:?} does not name {flag}: {err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+}
+
+/// Item 10: `feed --rate nan` panicked; `geometry` took `--horizon 0`, `--horizon -1`,
+/// `--range -1`, and answered `--vx 1e160` with `in_path: true` and no path length.
+/// Every numeric flag now refuses nan, inf and what is out of its range with exit 2.
+#[test]
+fn every_numeric_flag_refuses_bad_numbers_naming_the_flag() {
+    let bad = ["nan", "inf", "-inf", "1e309"];
+    let feed = |flag: &str, v: &str| {
+        let args = ["feed", "--port", "/dev/null", flag, v];
+        refused(&args, flag);
+    };
+    for v in bad.iter().chain(&["0", "-1"]) {
+        feed("--rate", v);
+        feed("--wall", v);
+    }
+    feed("--rate", "1e308");
+    for v in bad.iter().chain(&["1e160", "-9e307"]) {
+        feed("--vx", v);
+        feed("--wz", v);
+    }
+    let point = |extra: &[&str], flag: &str| {
+        let mut args = vec!["geometry", "point", "--model", "exact", "--at", "1.5,0"];
+        args.extend_from_slice(extra);
+        refused(&args, flag);
+    };
+    for v in bad.iter().chain(&["1e160", "-1e160"]) {
+        point(&["--vx", v, "--wz", "0"], "--vx");
+        point(&["--vx", "0.3", "--wz", v], "--wz");
+        point(&["--vx", "0.3", "--wz", "0", "--vy", v], "--vy");
+    }
+    for v in bad.iter().chain(&["0", "-1"]) {
+        point(&["--vx", "0.3", "--wz", "0", "--horizon", v], "--horizon");
+        refused(
+            &[
+                "geometry",
+                "area",
+                "--model",
+                "thesis",
+                "--rcor",
+                v,
+                "--quadrant",
+                "1",
+            ],
+            "--rcor",
+        );
+    }
+    for v in ["nan", "inf", "x"] {
+        refused(
+            &[
+                "geometry",
+                "point",
+                "--model",
+                "exact",
+                "--vx",
+                "0.3",
+                "--wz",
+                "0",
+                "--at",
+                &format!("{v},0"),
+            ],
+            "--at",
+        );
+    }
+    for v in bad.iter().chain(&["-1"]) {
+        let reading = |flag: &str, value: &str| {
+            let mut args = vec![
+                "geometry", "reading", "--sensor", "8", "--range", "1.5", "--vx", "0.3", "--wz",
+                "0",
+            ];
+            let at = args.iter().position(|a| *a == flag).unwrap();
+            args[at + 1] = value;
+            refused(&args, flag);
+        };
+        reading("--range", v);
+        if *v != "-1" {
+            reading("--vx", v);
+            reading("--wz", v);
+        }
+    }
+    refused(
+        &[
+            "geometry", "reading", "--sensor", "8", "--range", "1.5", "--vx", "1e160", "--wz", "0",
+        ],
+        "--vx",
+    );
+    for v in bad.iter().chain(&["-1"]) {
+        refused(
+            &["plot", "laws", "--speed", v, "--out", "/dev/null"],
+            "--speed",
+        );
+    }
+}
+
+/// Item 9: `listen --timeout inf` or `1e308` turned the watchdog off, and `nan`, `0`
+/// and `-1` were accepted. Each is refused now, as is `--duration` out of range.
+#[test]
+fn the_watchdog_timeout_must_be_a_real_one() {
+    for v in ["inf", "1e308", "nan", "0", "-1", "10.5"] {
+        refused(&["listen", "--timeout", v], "--timeout");
+    }
+    for v in ["nan", "0", "-1"] {
+        refused(&["listen", "--duration", v], "--duration");
+    }
+}
+
+/// Item 9: the reference driver takes SCHED_FIFO when it can, as a real driver would.
+#[test]
+fn the_driver_runs_under_sched_fifo_when_it_may() {
+    // SAFETY: plain FFI, no arguments.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: SCHED_FIFO needs root or CAP_SYS_NICE here");
+        return;
+    }
+    let scene = support::daemon::Scene::new("fifo");
+    let mut child = std::process::Command::new(support::hapticd_bin())
+        .args([
+            "listen",
+            "--jsonl",
+            "--duration",
+            "20",
+            "--prefix",
+            &scene.prefix,
+            "--domain",
+            &scene.domain,
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stat = format!("/proc/{}/stat", child.id());
+    let until = std::time::Instant::now() + support::daemon::PATIENCE;
+    let mut policy = None;
+    while std::time::Instant::now() < until {
+        // Field 41 is the scheduling policy; 1 is SCHED_FIFO. The command name may hold
+        // spaces, so the fields are counted after its closing parenthesis.
+        if let Ok(text) = std::fs::read_to_string(&stat)
+            && let Some((_, rest)) = text.rsplit_once(')')
+        {
+            policy = rest.split_whitespace().nth(38).map(str::to_owned);
+            if policy.as_deref() == Some("1") {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(policy.as_deref(), Some("1"), "scheduling policy of listen");
+}
+
+/// Item 13: `--record` onto a full disk was reported only at shutdown, with exit 0,
+/// and the cut-off recording could not be replayed (`EOF while parsing`). Now the
+/// failure is reported at once, the daemon runs on, exits non-zero, and the recording
+/// replays up to its last whole entry.
+#[test]
+fn a_recording_onto_a_full_disk_stops_at_once_and_still_replays() {
+    let scene = support::daemon::Scene::new("full");
+    let dir = scene.dir.join("tiny");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&dir)
+        .output();
+    match mounted {
+        Ok(o) if o.status.success() => {}
+        Ok(o) => {
+            eprintln!(
+                "skipped: cannot mount a small tmpfs (needs root): {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            return;
+        }
+        Err(e) => {
+            eprintln!("skipped: cannot run mount: {e}");
+            return;
+        }
+    }
+    struct Unmount(std::path::PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _unmount = Unmount(dir.clone());
+    let recording = dir.join("session.jsonl");
+    let pty = support::daemon::Pty::open();
+    let config = scene.config(&pty.path, "");
+    let _twist = support::daemon::TwistSource::start(&scene.prefix, &scene.domain, SPEED, 0.0, 0.0);
+    let mut daemon = scene.daemon(&config, &["--record", recording.to_str().unwrap()]);
+    let feeder = support::daemon::Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
+        hapticd::cli::feed::wall_frame(seq, support::daemon::WALL_M)
+    });
+    let line = daemon.log.wait_for("the recording failing", |l| {
+        l.contains("writing the recording failed")
+    });
+    assert!(line.contains("recording stopped"), "{line}");
+    // The daemon runs on: the force is still there.
+    let listener = scene.listener(0.05);
+    listener.until("pushing back after the failure", pushing);
+    daemon.signal(libc::SIGINT);
+    assert_eq!(daemon.wait(), Some(1), "a failed recording exits non-zero");
+    feeder.stop();
+    let out = support::hapticd(&["replay", recording.to_str().unwrap()]);
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stdout}{stderr}");
+    assert!(stdout.contains("replayed "), "{stdout}");
+    assert!(!stdout.contains("replayed 0 force"), "{stdout}");
+}

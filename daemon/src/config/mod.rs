@@ -31,7 +31,7 @@ pub use runtime::{
     SourceConfig, TelemetryConfig, TwistSource,
 };
 pub use sim::{MAX_RAYS, SimConfig};
-pub use validate::{ConfigError, ConfigErrors, Validator};
+pub use validate::{ConfigError, ConfigErrors, MAX_CONFIG_BYTES, Validator, read_config_file};
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -70,12 +70,7 @@ const MAX_PARSE_ERRORS: usize = 64;
 impl Config {
     /// Reads and validates a configuration file.
     pub fn load(path: &Path) -> Result<Self, ConfigErrors> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            ConfigErrors::single(ConfigError::new(
-                "",
-                format!("cannot read {}: {e}", path.display()),
-            ))
-        })?;
+        let text = validate::read_config_file(path).map_err(ConfigErrors::single)?;
         Self::from_toml_str(&text)
     }
 

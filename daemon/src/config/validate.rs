@@ -3,6 +3,35 @@
 //! Range checks are written as positive containment, so a NaN fails every one of them.
 
 use std::fmt;
+use std::io::Read;
+use std::path::Path;
+
+/// Largest configuration file read (bytes). A hot reload of a 10 MB array took about
+/// 1 GB of memory and cost the loop 30 ticks, and `check-config /dev/zero` read 4 GB
+/// before failing (issue 11, item 5); the shipped file is about 20 kB.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// Reads a configuration file of at most [`MAX_CONFIG_BYTES`], never more: a device or
+/// a growing file is cut off there and refused.
+pub fn read_config_file(path: &Path) -> Result<String, ConfigError> {
+    let cannot =
+        |e: &dyn fmt::Display| ConfigError::new("", format!("cannot read {}: {e}", path.display()));
+    let file = std::fs::File::open(path).map_err(|e| cannot(&e))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_CONFIG_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| cannot(&e))?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(ConfigError::new(
+            "",
+            format!(
+                "{} is larger than {MAX_CONFIG_BYTES} bytes: not a configuration",
+                path.display()
+            ),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| cannot(&e))
+}
 
 /// One problem with one key of the configuration.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -126,6 +155,18 @@ mod tests {
         v.finite("c", f64::NAN);
         v.within("d", f64::NAN, 0.0..=1.0);
         assert_eq!(v.into_errors().len(), 4);
+    }
+
+    #[test]
+    fn a_huge_or_endless_file_is_refused_after_the_cap() {
+        let e = read_config_file(Path::new("/dev/zero")).unwrap_err();
+        assert!(e.reason.contains("larger than 1048576 bytes"), "{e}");
+        let path = std::env::temp_dir().join(format!("hapticd-big-{}.toml", std::process::id()));
+        std::fs::write(&path, vec![b'#'; MAX_CONFIG_BYTES as usize + 1]).unwrap();
+        assert!(read_config_file(&path).is_err());
+        std::fs::write(&path, "[haptics]\n").unwrap();
+        assert_eq!(read_config_file(&path).unwrap(), "[haptics]\n");
+        std::fs::remove_file(&path).unwrap();
     }
 
     #[test]

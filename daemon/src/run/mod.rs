@@ -19,7 +19,7 @@ use crate::time::monotonic_ns;
 use haptic_thread::HapticThread;
 use ipc_types::stats::{LoopStats, Percentiles, RT_FIFO, RT_MLOCK};
 use perception_thread::PerceptionThread;
-use reload::{Reload, Watcher, restart_needed};
+use reload::{Reload, Watcher, keep_restart_only};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -97,13 +97,21 @@ fn apply_reload(
                 path.display()
             );
         }
-        Reload::Valid(new) => {
-            let restart = restart_needed(running, &new);
+        Reload::Suspicious(lost) => {
+            tracing::warn!(
+                "{}: not reloaded: the file lost keys the running one set ({}); half-written? Send SIGHUP to apply it as it is",
+                path.display(),
+                lost.join(", ")
+            );
+        }
+        Reload::Valid(mut new) => {
+            // What needs a restart stays as it runs (reload.rs holds the one list).
+            let restart = keep_restart_only(running, &mut new);
             if !restart.is_empty() {
                 tracing::warn!(
-                    "{}: changes to [{}] need a restart and are not applied",
+                    "{}: {} need a restart and are not applied",
                     path.display(),
-                    restart.join("], [")
+                    restart.join(", ")
                 );
             }
             if to_loop.try_send(LoopConfig::from_config(&new)).is_err()
@@ -120,15 +128,7 @@ fn apply_reload(
                 new.collision.bearing
             );
             Counters::bump(&counters.reloads);
-            // What needs a restart stays as it runs.
-            let keep = running.clone();
             *running = *new;
-            running.platform = keep.platform;
-            running.source = keep.source;
-            running.serial = keep.serial;
-            running.rt = keep.rt;
-            running.telemetry = keep.telemetry;
-            running.ipc = keep.ipc;
         }
     }
 }
@@ -145,9 +145,15 @@ pub fn run(options: &RunOptions) -> ExitCode {
     init_tracing();
     ipc::init_logging();
     match run_daemon(config, options) {
-        Ok(summary) => {
+        Ok((summary, recorded)) => {
             println!("{summary}");
-            ExitCode::SUCCESS
+            // A recording that failed (a full disk) was reported when it happened; the
+            // daemon ran on, and says so in its exit code.
+            if recorded {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
         }
         Err(e) => {
             tracing::error!("{e:#}");
@@ -156,7 +162,8 @@ pub fn run(options: &RunOptions) -> ExitCode {
     }
 }
 
-fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
+/// The summary, and whether the recording (if any) was written whole.
+fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<(String, bool)> {
     let shutdown = Arc::new(AtomicBool::new(false));
     let hangup = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -360,9 +367,14 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         Err(_) => tracing::error!("the twist thread panicked"),
     }
     let _ = ingest.join();
+    let mut recorded = true;
     if let Some(writer) = record_writer {
+        recorded = false;
         match writer.join() {
-            Ok(Ok(n)) => tracing::info!("recorded {n} entries"),
+            Ok(Ok(n)) => {
+                recorded = true;
+                tracing::info!("recorded {n} entries");
+            }
             Ok(Err(e)) => tracing::error!("recording failed: {e}"),
             Err(_) => tracing::error!("the recorder panicked"),
         }
@@ -372,5 +384,5 @@ fn run_daemon(config: Config, options: &RunOptions) -> anyhow::Result<String> {
         .join()
         .map_err(|_| anyhow::anyhow!("the reporter thread panicked"))?;
     reporter.finish(recorder, monotonic_ns());
-    Ok(reporter.summary())
+    Ok((reporter.summary(), recorded))
 }
