@@ -111,17 +111,22 @@ pub struct Watcher {
     stamp: Option<(SystemTime, u64)>,
     /// The stamp of a change not yet read, and how many looks it has stayed.
     settling: Option<((SystemTime, u64), u32)>,
+    /// The text last read.
     text: Option<String>,
+    /// The text of the running configuration (last applied): the keys it sets count.
+    applied: Option<String>,
 }
 
 impl Watcher {
     /// Watches `path`, whose current contents are the running configuration.
     pub fn new(path: &Path) -> Self {
+        let text = read_config_file(path).ok();
         Self {
             path: path.to_owned(),
             stamp: Self::stamp_of(path),
             settling: None,
-            text: read_config_file(path).ok(),
+            applied: text.clone(),
+            text,
         }
     }
 
@@ -159,7 +164,7 @@ impl Watcher {
         if !forced && self.text.as_deref() == Some(text.as_str()) {
             return Reload::Unchanged;
         }
-        if !forced && let Some(running) = &self.text {
+        if !forced && let Some(running) = &self.applied {
             let now = keys_set(&text);
             let lost: Vec<String> = keys_set(running)
                 .into_iter()
@@ -171,7 +176,10 @@ impl Watcher {
         }
         self.text = Some(text.clone());
         match Config::from_toml_str(&text) {
-            Ok(c) => Reload::Valid(Box::new(c)),
+            Ok(c) => {
+                self.applied = Some(text);
+                Reload::Valid(Box::new(c))
+            }
             Err(errors) => Reload::Invalid(errors.to_string().replace('\n', "; ")),
         }
     }
@@ -244,6 +252,15 @@ mod tests {
             Reload::Valid(c) => assert_eq!(c.haptics.f_max, 5.0),
             other => panic!("{other:?}"),
         }
+        // An invalid file's extra keys do not count: only the running file's do.
+        std::fs::write(
+            &path,
+            "[haptics]\nlaw = \"linear\"\nf_max = 5.0\nslew = nan\n",
+        )
+        .unwrap();
+        assert!(matches!(settled(&mut w), Reload::Invalid(_)));
+        std::fs::write(&path, "[haptics]\nlaw = \"staircase\"\nf_max = 5.0\n").unwrap();
+        assert!(matches!(settled(&mut w), Reload::Valid(_)));
         // A key really taken out is applied on SIGHUP.
         std::fs::write(&path, "[haptics]\nlaw = \"linear\"\n").unwrap();
         assert!(matches!(settled(&mut w), Reload::Suspicious(_)));
