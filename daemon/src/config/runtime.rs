@@ -34,6 +34,10 @@ pub struct SourceConfig {
     pub ranges: RangeSource,
     /// Where the twist comes from.
     pub twist: TwistSource,
+    /// A twist beyond this multiple of what the platform can do (`v_max` for v_x and
+    /// v_y, `v_max / (l1 + l2)` for ω_z), or not finite, is refused and counted, and
+    /// the force samples say FAULT while it lasts.
+    pub twist_limit: f64,
 }
 
 impl Default for SourceConfig {
@@ -41,6 +45,7 @@ impl Default for SourceConfig {
         Self {
             ranges: RangeSource::Sim,
             twist: TwistSource::Sim,
+            twist_limit: 3.0,
         }
     }
 }
@@ -195,6 +200,8 @@ impl SourceConfig {
                 "\"sim\" needs source.ranges = \"sim\": the virtual operator drives the simulated platform",
             );
         }
+        // Below 1 the platform's own top speed would be refused.
+        v.within(format!("{key}.twist_limit"), self.twist_limit, 1.0..=100.0);
     }
 }
 
@@ -317,6 +324,13 @@ impl IpcConfig {
                 ),
             );
         }
+        // Beyond 10 s the driver's watchdog is as good as off (issue 11, item 9).
         v.positive(format!("{key}.driver_timeout"), self.driver_timeout);
+        if self.driver_timeout.is_finite() && self.driver_timeout > 10.0 {
+            v.error(
+                format!("{key}.driver_timeout"),
+                format!("must be at most 10 s (got {})", self.driver_timeout),
+            );
+        }
     }
 }

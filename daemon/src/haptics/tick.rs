@@ -208,6 +208,9 @@ impl HapticTick {
         if stale_twist {
             f |= flags::STALE_TWIST;
         }
+        if snap.twist_refused {
+            f |= flags::FAULT;
+        }
         let finite32 = |v: f64| if v.is_finite() { v as f32 } else { 0.0 };
         self.seq += 1;
         *out = ForceSample {
@@ -264,6 +267,7 @@ mod tests {
             frame_arrival_ns: now,
             twist_ns: now,
             link_up: true,
+            twist_refused: false,
         }
     }
 

@@ -18,4 +18,6 @@ pub struct Snapshot {
     pub twist_ns: u64,
     /// Whether the serial link is up.
     pub link_up: bool,
+    /// Whether the newest twist was refused (`source.twist_limit`): FAULT.
+    pub twist_refused: bool,
 }

@@ -20,7 +20,7 @@ use crate::ipc::{self, Ipc, IpcError};
 use crate::telemetry::{Counters, StatsSnapshot};
 use ipc_types::stats::{LoopStats, Percentiles, RT_FIFO, RT_MLOCK, RT_PINNED};
 use pipeline::Pipeline;
-use reload::{Reload, Watcher, restart_needed};
+use reload::{Reload, Watcher, keep_restart_only};
 use sim_thread::SimSourceError;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -80,6 +80,10 @@ pub enum RunError {
     /// A thread ended by itself, without an error, before anyone asked it to stop.
     #[error("a pipeline thread stopped by itself")]
     Stopped,
+    /// The recording (`--record`) failed while the daemon ran on; reported when it
+    /// happened, and in the exit code at the end.
+    #[error("--record: {0}")]
+    Recording(#[source] crate::record::RecordError),
 }
 
 impl RunError {
@@ -91,7 +95,7 @@ impl RunError {
                 ExitCode::Ipc
             }
             RunError::Ingest(_) | RunError::Sim(_) => ExitCode::Source,
-            RunError::Output { .. } => ExitCode::Output,
+            RunError::Output { .. } | RunError::Recording(_) => ExitCode::Output,
             RunError::Stage(_, inner) => inner.exit_code(),
             RunError::Signals(_)
             | RunError::Spawn(..)
@@ -163,13 +167,21 @@ fn apply_reload(
                 path.display()
             );
         }
-        Reload::Valid(new) => {
-            let restart = restart_needed(running, &new);
+        Reload::Suspicious(lost) => {
+            tracing::warn!(
+                "{}: not reloaded: the file lost keys the running one set ({}); half-written? Send SIGHUP to apply it as it is",
+                path.display(),
+                lost.join(", ")
+            );
+        }
+        Reload::Valid(mut new) => {
+            // What needs a restart stays as it runs (reload.rs holds the one list).
+            let restart = keep_restart_only(running, &mut new);
             if !restart.is_empty() {
                 tracing::warn!(
-                    "{}: changes to [{}] need a restart and are not applied",
+                    "{}: {} need a restart and are not applied",
                     path.display(),
-                    restart.join("], [")
+                    restart.join(", ")
                 );
             }
             if to_loop.try_send(LoopConfig::from_config(&new)).is_err()
@@ -186,15 +198,7 @@ fn apply_reload(
                 new.collision.bearing
             );
             Counters::bump(&counters.reloads);
-            // What needs a restart stays as it runs.
-            let keep = running.clone();
             *running = *new;
-            running.platform = keep.platform;
-            running.source = keep.source;
-            running.serial = keep.serial;
-            running.rt = keep.rt;
-            running.telemetry = keep.telemetry;
-            running.ipc = keep.ipc;
         }
     }
 }

@@ -58,7 +58,7 @@ pub struct Pipeline {
     serial: Option<JoinHandle<()>>,
     inputs: Vec<Input>,
     haptic: JoinHandle<Result<LoopRecorder, crate::ipc::IpcError>>,
-    record_writer: Option<JoinHandle<io::Result<u64>>>,
+    record_writer: Option<JoinHandle<Result<u64, crate::record::RecordError>>>,
     reporter: JoinHandle<Reporter>,
     reporter_stop: Arc<AtomicBool>,
     /// Reloaded loop settings, to the haptic loop.
@@ -140,6 +140,7 @@ impl Pipeline {
         let twist = twist_thread::TwistThread {
             config: config.clone(),
             twists: twists_tx,
+            counters: Arc::clone(&counters),
             shutdown: Arc::clone(shutdown),
             ready: start.ready(),
         };
@@ -266,7 +267,7 @@ impl Pipeline {
         if let Some(writer) = self.record_writer {
             match writer.join() {
                 Ok(Ok(n)) => tracing::info!("recorded {n} entries"),
-                Ok(Err(e)) => tracing::error!("recording failed: {e}"),
+                Ok(Err(e)) => keep(RunError::Recording(e)),
                 Err(_) => tracing::error!("the recorder panicked"),
             }
         }
