@@ -264,7 +264,8 @@ fn a_recording_onto_a_full_disk_stops_at_once_and_still_replays() {
     let listener = scene.listener(0.05);
     listener.until("pushing back after the failure", pushing);
     daemon.signal(libc::SIGINT);
-    assert_eq!(daemon.wait(), Some(1), "a failed recording exits non-zero");
+    // Exit code 6, an output that could not be written (README, failure table).
+    assert_eq!(daemon.wait(), Some(6), "a failed recording exits non-zero");
     feeder.stop();
     let out = support::hapticd(&["replay", recording.to_str().unwrap()]);
     let (stdout, stderr) = (

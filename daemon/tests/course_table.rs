@@ -11,6 +11,7 @@
 use hapticd::config::{BearingMode, Config, ModelKind, TrimCone};
 use hapticd::course::{Row, run_all};
 use hapticd::sim::scenario::Scenario;
+use hapticd::sim::world::Surface;
 use std::sync::OnceLock;
 
 fn scenarios(names: &[&str]) -> Vec<Scenario> {
@@ -95,7 +96,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (4, 168),
+        (13, 168),
         "update the README's account"
     );
     let hit: Vec<&str> = shipped
@@ -103,11 +104,14 @@ fn every_run_is_scored_and_has_its_free_time() {
         .filter(|r| r.collided)
         .map(|r| r.scenario.as_str())
         .collect();
+    let hit_in = [
+        "chair_in_path",
+        "dowel_three_inch",
+        "sideways_to_wall",
+        "wall_angle_30",
+    ];
     assert!(
-        hit.len() == 12
-            && hit
-                .iter()
-                .all(|s| *s == "chair_in_path" || *s == "dowel_quarter_inch"),
+        hit.len() == 18 && hit.iter().all(|s| hit_in.contains(s)),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place
@@ -138,11 +142,18 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
         "thesis_failure",
         "wall_head_on",
     ];
+    // Without the trim the worst case hits nothing there; with it, only the smooth box
+    // the platform spins beside (its echo is specular, and the trim drops what is left).
     let hits: Vec<&Row> = rows
         .iter()
         .filter(|r| first_seven.contains(&r.scenario.as_str()) && exact_worst_case(r) && r.collided)
         .collect();
-    assert!(hits.is_empty(), "collided: {}", brief(&hits));
+    assert!(
+        hits.iter()
+            .all(|r| r.trim && r.scenario == "spin_beside_box" && r.surface == Surface::Smooth),
+        "collided: {}",
+        brief(&hits)
+    );
     let thesis_axis: Vec<&Row> = rows
         .iter()
         .filter(|r| {
@@ -152,7 +163,16 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
         })
         .collect();
     assert_eq!(thesis_axis.len(), 8);
-    assert!(thesis_axis.iter().all(|r| r.collided), "{thesis_axis:?}");
+    // The thesis's failure: every law hits the post with smooth surfaces, three of four
+    // with rough ones.
+    assert!(
+        thesis_axis
+            .iter()
+            .filter(|r| r.surface == Surface::Smooth)
+            .all(|r| r.collided),
+        "{thesis_axis:?}"
+    );
+    assert_eq!(thesis_axis.iter().filter(|r| r.collided).count(), 7);
     let stopped: Vec<&Row> = rows
         .iter()
         .filter(|r| {

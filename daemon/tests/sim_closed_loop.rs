@@ -5,14 +5,17 @@
 
 use hapticd::collision::exact::ExactModel;
 use hapticd::collision::{CollisionModel, SweptPath};
-use hapticd::config::{BearingMode, Config, ModelKind};
+use hapticd::config::{BearingMode, Config, ModelKind, PerceptionMode};
 use hapticd::platform::Platform;
 use hapticd::sim::closed_loop::ClosedLoop;
 use hapticd::sim::scenario::Scenario;
 use hapticd::sim::world::Shape;
 
+/// A per-reading reference: the thesis's failure is a matter of where one reading's
+/// obstacle is placed in its beam (SPEC §7.3), which the evidence map does not do.
 fn config(model: ModelKind, bearing: BearingMode) -> Config {
     let mut c = Config::default();
+    c.perception.mode = PerceptionMode::Readings;
     c.collision.model = model;
     c.collision.bearing = bearing;
     c
@@ -125,7 +128,9 @@ fn the_doorway_is_passed_with_the_default_model() {
 #[test]
 fn the_pipeline_sees_what_the_simulator_sends() {
     let scenario = Scenario::builtin("wall_head_on").unwrap();
-    let mut l = ClosedLoop::new(&scenario, &Config::default()).unwrap();
+    // Per reading, so that each obstacle is one sensor's reading.
+    let mut l =
+        ClosedLoop::new(&scenario, &config(ModelKind::Exact, BearingMode::WorstCase)).unwrap();
     for _ in 0..3000 {
         l.tick();
     }

@@ -11,11 +11,11 @@
 //! - while stale it never grows;
 //! - no component is ever NaN or infinite.
 
-use hapticd::perception::threat::Threat;
 use hapticd::config::{Config, LawKind};
 use hapticd::haptics::shaping::MAX_DT;
 use hapticd::haptics::tick::{HapticTick, LoopConfig};
 use hapticd::perception::snapshot::Snapshot;
+use hapticd::perception::threat::Threat;
 use ipc_types::force::{ForceSample, flags};
 use nalgebra::{Point2, Vector2};
 use proptest::collection::vec;
@@ -242,6 +242,7 @@ fn check(config: &Config, map: [[f64; 3]; 3], stretches: &[Stretch]) -> Result<(
                     now
                 },
                 link_up: st.input != Input::LinkDown,
+                twist_refused: false,
             };
             let mut s = ForceSample::default();
             tick.tick(now, st.dt, &snap, &mut s);
@@ -353,6 +354,7 @@ proptest! {
                     frame_arrival_ns: now,
                     twist_ns: now,
                     link_up: true,
+                    twist_refused: false,
                 };
                 tick.tick(now, 1e-3, &snap, &mut s);
                 prop_assert_eq!((s.force_n, s.magnitude_n), ([0.0; 3], 0.0));

@@ -18,7 +18,7 @@ pub const STATS: &str = "stats";
 pub const TWIST: &str = "twist";
 
 /// Every service of hapticd.
-pub const ALL: [&str; 4] = [FORCE, OBSTACLES, STATS, TWIST];
+pub const ALL: [&str; 5] = [FORCE, OBSTACLES, MAP, STATS, TWIST];
 
 /// The longest service name iceoryx2 0.10 takes (its `MAX_SERVICE_NAME_LENGTH`).
 pub const MAX_NAME_LEN: usize = 255;

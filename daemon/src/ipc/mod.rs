@@ -27,6 +27,7 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateE
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::service_name::ServiceNameError;
 use ipc_types::force::ForceSample;
+use ipc_types::map::MapSample;
 use ipc_types::obstacles::ObstacleSet;
 use ipc_types::services::{self, Qos};
 use ipc_types::stats::LoopStats;
@@ -171,6 +172,7 @@ impl IpcError {
 pub struct OpenServices {
     _force: (String, PortFactory<ipc::Service, ForceSample, ()>),
     _obstacles: (String, PortFactory<ipc::Service, ObstacleSet, ()>),
+    _map: (String, PortFactory<ipc::Service, MapSample, ()>),
     _stats: (String, PortFactory<ipc::Service, LoopStats, ()>),
     _twist: (String, PortFactory<ipc::Service, TwistSample, ()>),
     _twist_event: (
@@ -433,6 +435,9 @@ impl Ipc {
                 MessagingPattern::PublishSubscribe,
                 || self.service::<ObstacleSet>(services::OBSTACLES, services::OBSTACLES_QOS),
             )?,
+            _map: self.repairing(services::MAP, MessagingPattern::PublishSubscribe, || {
+                self.service::<MapSample>(services::MAP, services::MAP_QOS)
+            })?,
             _stats: self.repairing(services::STATS, MessagingPattern::PublishSubscribe, || {
                 self.service::<LoopStats>(services::STATS, services::STATS_QOS)
             })?,
@@ -541,6 +546,16 @@ impl Ipc {
     /// A subscriber of `<prefix>/obstacles`.
     pub fn obstacles_subscriber(&self) -> Result<Sub<ObstacleSet>, IpcError> {
         self.subscriber(services::OBSTACLES, services::OBSTACLES_QOS)
+    }
+
+    /// The publisher of `<prefix>/map`.
+    pub fn map_publisher(&self) -> Result<Pub<MapSample>, IpcError> {
+        self.publisher(services::MAP, services::MAP_QOS)
+    }
+
+    /// A subscriber of `<prefix>/map`.
+    pub fn map_subscriber(&self) -> Result<Sub<MapSample>, IpcError> {
+        self.subscriber(services::MAP, services::MAP_QOS)
     }
 
     /// The publisher of `<prefix>/stats`.

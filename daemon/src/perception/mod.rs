@@ -215,6 +215,11 @@ impl Perception {
         t
     }
 
+    /// The platform's pose in the odometry frame at `now_ns`, by dead reckoning.
+    pub fn pose_at(&self, now_ns: u64) -> nalgebra::Isometry2<f64> {
+        self.odometry.pose_at(now_ns)
+    }
+
     /// The evidence map (empty unless `perception.mode = "map"`).
     pub fn map(&self) -> &EvidenceMap {
         &self.map

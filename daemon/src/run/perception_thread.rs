@@ -5,7 +5,7 @@
 //! of its inputs has something.
 
 use super::twist_thread::Received;
-use crate::config::Config;
+use crate::config::{Config, PerceptionMode};
 use crate::ingest::IngestEvent;
 use crate::ipc::{Ipc, IpcError, publish};
 use crate::perception::Perception;
@@ -16,11 +16,16 @@ use crate::run::start_gate::Ready;
 use crate::telemetry::{Counters, Metric, SharedRecorder};
 use crate::time::monotonic_ns;
 use crossbeam_channel::{Receiver, select};
+use ipc_types::map::MapSample;
 use ipc_types::obstacles::{MAX_OBSTACLES, Obstacle, ObstacleSet};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 use triple_buffer::Input;
+
+/// The evidence map goes out on `<prefix>/map` at most this often (ns): 5 Hz is what
+/// a viewer draws, and a 64 KiB copy per frame would be waste.
+const MAP_EVERY_NS: u64 = 200_000_000;
 
 /// Longest sleep without input, so a shutdown is noticed.
 const IDLE: Duration = Duration::from_millis(100);
@@ -88,7 +93,11 @@ impl PerceptionThread {
             "hapticd-perception",
         )?;
         let obstacles = ipc.obstacles_publisher()?;
+        let map_out = ipc.map_publisher()?;
         self.ready.signal();
+        // The map's payload is 64 KiB: one buffer, filled in place for each publish.
+        let mut map_sample = Box::new(MapSample::default());
+        let mut map_published_ns = 0u64;
         let mut stage = PerceptionStage::new(&self.config);
         let mut pending_frames = [0u64; 16];
         let mut evaluations = 0u64;
@@ -198,6 +207,22 @@ impl PerceptionThread {
             let set = obstacle_set(stage.perception(), evaluations, now, snap.frame_seq);
             if publish(&obstacles, set).is_err() {
                 Counters::bump(&self.counters.publish_failures);
+            }
+            if self.config.perception.mode == PerceptionMode::Map
+                && now.saturating_sub(map_published_ns) >= MAP_EVERY_NS
+            {
+                map_published_ns = now;
+                let perception = stage.perception();
+                map_sample.seq += 1;
+                map_sample.range_seq = snap.frame_seq;
+                let seq = map_sample.seq;
+                perception
+                    .map()
+                    .export(now, &perception.pose_at(now), &mut map_sample);
+                map_sample.seq = seq;
+                if publish(&map_out, *map_sample).is_err() {
+                    Counters::bump(&self.counters.publish_failures);
+                }
             }
         }
         Ok(())

@@ -8,14 +8,13 @@ use super::{
 };
 use crate::config::{Config, RangeSource, RtConfig};
 use crate::haptics::tick::LoopConfig;
-use crate::perception::snapshot::Snapshot;
 use crate::ingest::spawn_ingest;
 use crate::ipc::{Ipc, publish};
+use crate::perception::snapshot::Snapshot;
 use crate::record::RecordTx;
 use crate::telemetry::{Counters, HgrmLog, LoopRecorder, Reporter, SharedRecorder, exchange};
 use crate::time::monotonic_ns;
 use crossbeam_channel::Sender;
-use std::io;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;

@@ -38,10 +38,10 @@
 use super::world::{Shape, World};
 use crate::collision::exact::{ExactModel, ExactPath, Motion};
 use crate::collision::hold::Hold;
-use crate::perception::threat::{Threat, outranks, presence};
 use crate::collision::{Assessment, CollisionModel, SweptPath, Twist};
 use crate::config::{Config, RankBy};
 use crate::haptics::law::Law;
+use crate::perception::threat::{Threat, outranks, presence};
 use crate::platform::{Footprint, Platform};
 use nalgebra::{Isometry2, Point2, Vector2};
 use std::f64::consts::TAU;

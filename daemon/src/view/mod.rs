@@ -67,6 +67,7 @@ struct Subscriptions {
     force: ipc::Sub<ipc_types::force::ForceSample>,
     stats: ipc::Sub<ipc_types::stats::LoopStats>,
     twist: ipc::Sub<ipc_types::twist::TwistSample>,
+    map: ipc::Sub<ipc_types::map::MapSample>,
 }
 
 impl Subscriptions {
@@ -76,6 +77,7 @@ impl Subscriptions {
             force: ipc.force_subscriber()?,
             stats: ipc.stats_subscriber()?,
             twist: ipc.twist_subscriber()?,
+            map: ipc.map_subscriber()?,
         })
     }
 
@@ -88,6 +90,11 @@ impl Subscriptions {
         newest(&self.force, &mut state.force, &mut errors);
         newest(&self.stats, &mut state.stats, &mut errors);
         newest(&self.twist, &mut state.twist, &mut errors);
+        match ipc::receive_newest(&self.map) {
+            Ok(Some(map)) => state.map = Some(Box::new(map)),
+            Ok(None) => {}
+            Err(e) => errors.push(format!("map: {e}")),
+        }
         state.message = (!errors.is_empty()).then(|| errors.join("; "));
     }
 }

@@ -425,4 +425,47 @@ impl EvidenceMap {
         }
         out.threat(p.rank)
     }
+
+    /// Writes the map as it reads at `now_ns` into `out` (SPEC §5.1, `<prefix>/map`):
+    /// the window around the platform, cropped to the payload's 255 × 255 cells when
+    /// it is larger, in the odometry frame with the platform at `platform` (its pose
+    /// there), each cell as a percentage of occupancy or [`ipc_types::map::UNKNOWN`].
+    /// Allocates nothing.
+    pub fn export(
+        &self,
+        now_ns: u64,
+        platform: &Isometry2<f64>,
+        out: &mut ipc_types::map::MapSample,
+    ) {
+        use ipc_types::map::{MAX_MAP_CELLS, UNKNOWN};
+        let max_side = (MAX_MAP_CELLS as f64).sqrt() as i32 - 1;
+        let half = self.half.min(max_side / 2);
+        let n = 2 * half + 1;
+        let r = self.params.resolution;
+        let (cx, cy) = self.centre;
+        let percent = |l: f32| (100.0 / (1.0 + (-l).exp())).round().clamp(0.0, 100.0) as i8;
+        out.stamp_ns = self.newest_ns;
+        out.cols = n as u16;
+        out.rows = n as u16;
+        out.resolution_m = r as f32;
+        out.origin_x_m = ((cx - half) as f64 * r) as f32;
+        out.origin_y_m = ((cy - half) as f64 * r) as f32;
+        out.pose_x_m = platform.translation.x as f32;
+        out.pose_y_m = platform.translation.y as f32;
+        out.pose_heading_rad = platform.rotation.angle() as f32;
+        out.occupied_threshold = percent(self.params.occupied_threshold);
+        let cells = out.cells.iter_mut();
+        for (k, slot) in cells.enumerate() {
+            let k = k as i32;
+            if k >= n * n {
+                *slot = UNKNOWN;
+                continue;
+            }
+            let (ix, iy) = (cx - half + k % n, cy - half + k / n);
+            *slot = match self.get(ix, iy) {
+                Some(c) if c.log_odds != 0.0 => percent(self.log_odds_at(c, now_ns)),
+                _ => UNKNOWN,
+            };
+        }
+    }
 }
