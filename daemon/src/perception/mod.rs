@@ -431,6 +431,46 @@ mod tests {
         assert!(p.evaluate(now + 500 * MS).is_none());
     }
 
+    #[test]
+    fn the_exported_map_shows_the_wall_ahead_occupied_and_the_way_to_it_free() {
+        let mut p = Perception::new(&Config::default());
+        let twist = Twist::new(0.3, 0.0, 0.0);
+        let wall_x = 2.0;
+        let now = drive(&mut p, twist, 10, |k| {
+            let x = 0.29 + 0.3 * (k as f64 * 0.1);
+            let r = (wall_x - x) / 15f64.to_radians().cos();
+            let mut v = [6.4; 12];
+            v[7] = r;
+            v[8] = r;
+            v
+        });
+        let mut out = Box::new(ipc_types::map::MapSample::default());
+        p.map().export(now, &p.pose_at(now), &mut out);
+        assert_eq!((out.cols, out.rows), (161, 161));
+        let pose = p.pose_at(now);
+        assert!((f64::from(out.pose_x_m) - pose.translation.x).abs() < 1e-6);
+        // Along the platform's axis: free cells before the wall, occupied ones at it.
+        let (mut free_before, mut occupied_at) = (0, 0);
+        for row in 0..usize::from(out.rows) {
+            for col in 0..usize::from(out.cols) {
+                let (x, y) = out.cell_in_base(col, row);
+                let code = out.cell(col, row).unwrap();
+                let ahead = f64::from(x) + pose.translation.x;
+                if y.abs() > 0.1 || code == ipc_types::map::UNKNOWN {
+                    continue;
+                }
+                if ahead > 0.6 && ahead < wall_x - 0.3 && code < 50 {
+                    free_before += 1;
+                }
+                if (ahead - wall_x).abs() < 0.1 && code >= out.occupied_threshold {
+                    occupied_at += 1;
+                }
+            }
+        }
+        assert!(free_before > 10, "{free_before}");
+        assert!(occupied_at > 0, "{occupied_at}");
+    }
+
     /// The 1.4 m corridor with rough walls, 0.42 m from the sensors each side: every
     /// side sensor hears its wall at the edge of its cone nearest to the wall's normal
     /// (0.42 m / sin of that edge's angle to the wall), the front and back pairs see
