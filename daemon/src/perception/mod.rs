@@ -397,14 +397,12 @@ mod tests {
         now
     }
 
-    #[test]
-    fn the_map_places_a_wall_ahead_at_its_distance_and_dead_reckons_it() {
-        let mut p = Perception::new(&Config::default());
-        let twist = Twist::new(0.3, 0.0, 0.0);
-        // A wall 2 m ahead of the origin, heard by the two front sensors (8 and 9, at
-        // ±15°, 0.29 m forward); the platform drives at it, so its range shrinks.
+    /// A wall 2 m ahead of the origin, heard by the two front sensors (8 and 9, at
+    /// ±15°, 0.29 m forward), while the platform drives at it at 0.3 m/s for ten
+    /// frames, so its range shrinks; returns the wall's x and the time of the last frame.
+    fn drive_at_wall(p: &mut Perception) -> (f64, u64) {
         let wall_x = 2.0;
-        let now = drive(&mut p, twist, 10, |k| {
+        let now = drive(p, Twist::new(0.3, 0.0, 0.0), 10, |k| {
             let x = 0.29 + 0.3 * (k as f64 * 0.1);
             let r = (wall_x - x) / 15f64.to_radians().cos();
             let mut v = [6.4; 12];
@@ -412,6 +410,13 @@ mod tests {
             v[8] = r;
             v
         });
+        (wall_x, now)
+    }
+
+    #[test]
+    fn the_map_places_a_wall_ahead_at_its_distance_and_dead_reckons_it() {
+        let mut p = Perception::new(&Config::default());
+        let (wall_x, now) = drive_at_wall(&mut p);
         let t = p.evaluate(now).expect("the wall is a threat");
         // Where the front edge (0.293 m) is now, and the wall's distance from it.
         let front = 0.293 + 0.3 * ((now - 1_000 * MS) as f64 * 1e-9);
@@ -434,16 +439,7 @@ mod tests {
     #[test]
     fn the_exported_map_shows_the_wall_ahead_occupied_and_the_way_to_it_free() {
         let mut p = Perception::new(&Config::default());
-        let twist = Twist::new(0.3, 0.0, 0.0);
-        let wall_x = 2.0;
-        let now = drive(&mut p, twist, 10, |k| {
-            let x = 0.29 + 0.3 * (k as f64 * 0.1);
-            let r = (wall_x - x) / 15f64.to_radians().cos();
-            let mut v = [6.4; 12];
-            v[7] = r;
-            v[8] = r;
-            v
-        });
+        let (wall_x, now) = drive_at_wall(&mut p);
         let mut out = Box::new(ipc_types::map::MapSample::default());
         p.map().export(now, &p.pose_at(now), &mut out);
         assert_eq!((out.cols, out.rows), (161, 161));

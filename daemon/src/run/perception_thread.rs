@@ -213,13 +213,11 @@ impl PerceptionThread {
             {
                 map_published_ns = now;
                 let perception = stage.perception();
-                map_sample.seq += 1;
-                map_sample.range_seq = snap.frame_seq;
-                let seq = map_sample.seq;
                 perception
                     .map()
                     .export(now, &perception.pose_at(now), &mut map_sample);
-                map_sample.seq = seq;
+                map_sample.seq += 1;
+                map_sample.range_seq = snap.frame_seq;
                 if publish(&map_out, *map_sample).is_err() {
                     Counters::bump(&self.counters.publish_failures);
                 }
