@@ -1,0 +1,120 @@
+//! Where the shipped setup's phantom force comes from, scenario by scenario (SPEC
+//! §11.2; issue 10's goals).
+//!
+//! Runs every built-in scenario with both surfaces and every law, as `hapticd course`
+//! runs the shipped setup, and sorts each phantom tick (delivered force above the
+//! oracle's by more than [`MARGIN_N`]) by what the platform and the map were doing:
+//! - **held**: the platform stood or crept, so the threat was judged under the hold
+//!   (`collision.hold_distance`), against **moving**;
+//! - **nothing true**: the oracle had no threat at all, against a true threat that was
+//!   weaker than ours;
+//! - **occupied**: our threat was an occupied cell of the evidence map, against an
+//!   unknown point on a current reading's arc (the worst case over the arc).
+//!
+//! `cargo run -p hapticd --release --example phantom_causes -- [config.toml]`
+use hapticd::config::{Config, LawKind};
+use hapticd::sim::closed_loop::{ClosedLoop, EPOCH_NS};
+use hapticd::sim::scenario::{BUILTIN_DIR, Scenario};
+use hapticd::sim::score::MARGIN_N;
+use hapticd::sim::world::Surface;
+use std::path::Path;
+
+/// Tick counts of one scenario (or of all).
+#[derive(Debug, Default, Clone, Copy)]
+struct Causes {
+    ticks: u64,
+    phantom: u64,
+    held: u64,
+    nothing_true: u64,
+    occupied: u64,
+    arc: u64,
+}
+
+impl Causes {
+    fn add(&mut self, o: &Causes) {
+        self.ticks += o.ticks;
+        self.phantom += o.phantom;
+        self.held += o.held;
+        self.nothing_true += o.nothing_true;
+        self.occupied += o.occupied;
+        self.arc += o.arc;
+    }
+
+    fn row(&self, name: &str) -> String {
+        let pct = |n: u64, of: u64| {
+            if of == 0 {
+                0.0
+            } else {
+                100.0 * n as f64 / of as f64
+            }
+        };
+        format!(
+            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} |",
+            pct(self.phantom, self.ticks),
+            pct(self.held, self.phantom),
+            pct(self.nothing_true, self.phantom),
+            pct(self.occupied, self.phantom),
+            pct(self.arc, self.phantom),
+        )
+    }
+}
+
+fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::SimError> {
+    let threshold = config.perception.map.occupied_threshold as f32;
+    let mut c = Causes::default();
+    let mut run = ClosedLoop::new(scenario, config)?.with_oracle(config);
+    while !run.over() {
+        let delivered = f64::from(run.tick().magnitude_n);
+        c.ticks += 1;
+        let verdict = run.verdict();
+        if delivered <= verdict.force_n + MARGIN_N {
+            continue;
+        }
+        c.phantom += 1;
+        c.nothing_true += u64::from(verdict.threat.is_none());
+        let Some(threat) = run.snapshot().threat else {
+            continue;
+        };
+        c.held += u64::from(threat.held);
+        let now = EPOCH_NS + run.sim().time_ns();
+        let at = run.perception().pose_at(now) * threat.point;
+        if run.perception().map().log_odds(at, now) >= threshold {
+            c.occupied += 1;
+        } else {
+            c.arc += 1;
+        }
+    }
+    Ok(c)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let path = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "config.toml".into());
+    let base = Config::load(Path::new(&path)).map_err(|e| format!("{path}: {e}"))?;
+    println!(
+        "| scenario | phantom % of ticks | held % | nothing true % | occupied cell % | arc point % |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let mut all = Causes::default();
+    for name in Scenario::list_in(Path::new(BUILTIN_DIR)) {
+        let mut one = Causes::default();
+        for surface in [Surface::Smooth, Surface::Rough] {
+            let scenario = Scenario::builtin(&name)?.with_surface(surface);
+            for law in [
+                LawKind::Linear,
+                LawKind::Exponential,
+                LawKind::IncreasingLinear,
+                LawKind::Staircase,
+            ] {
+                let mut config = base.clone();
+                config.haptics.law = law;
+                one.add(&causes(&config, &scenario)?);
+            }
+        }
+        println!("{}", one.row(&name));
+        all.add(&one);
+    }
+    println!("{}", all.row("**all**"));
+    Ok(())
+}
