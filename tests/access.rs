@@ -334,8 +334,7 @@ fn strs(v: &[String]) -> Vec<&str> {
 fn only_the_group_reaches_the_services_of_the_shipped_units() {
     // SAFETY: plain FFI, no arguments.
     if unsafe { libc::geteuid() } != 0 {
-        println!("SKIPPED: needs root to create users and mount namespaces");
-        eprintln!("SKIPPED: needs root to create users and mount namespaces");
+        support::skip("needs root to create users and mount namespaces");
         return;
     }
     // Mount namespaces, as the netns test's network namespaces, may be refused in a
@@ -347,8 +346,7 @@ fn only_the_group_reaches_the_services_of_the_shipped_units() {
                 |e| e.to_string(),
                 |o| String::from_utf8_lossy(&o.stderr).trim().to_owned(),
             );
-            println!("SKIPPED: mount namespaces refused on this machine: {why}");
-            eprintln!("SKIPPED: mount namespaces refused on this machine: {why}");
+            support::skip(&format!("mount namespaces refused on this machine: {why}"));
             return;
         }
     }

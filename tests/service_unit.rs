@@ -1,6 +1,8 @@
 //! The shipped systemd unit asks for what the real-time loop needs and runs the
 //! command the README documents.
 
+mod support;
+
 #[test]
 fn the_unit_grants_real_time_and_hardens_the_service() {
     let unit = std::fs::read_to_string(concat!(
@@ -74,7 +76,9 @@ fn the_units_are_rated_ok_by_systemd_analyze() {
         {
             Ok(out) => out,
             Err(e) => {
-                eprintln!("SKIPPED: systemd-analyze not available ({e}); install Debian's systemd");
+                support::skip(&format!(
+                    "systemd-analyze not available ({e}); install Debian's systemd"
+                ));
                 return;
             }
         };
