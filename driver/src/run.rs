@@ -412,3 +412,119 @@ impl Tick {
         (command_sample(now, Twist::ZERO), self.stats.take(now))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sdk::Status;
+
+    /// A device that works until `gone` is set, then fails every call, opening too.
+    #[derive(Default)]
+    struct Vanishing {
+        gone: bool,
+        opens: u32,
+    }
+
+    impl Vanishing {
+        fn result<T>(&self, call: &'static str, ok: T) -> Result<T, SdkError> {
+            if self.gone {
+                Err(SdkError {
+                    call,
+                    code: -1,
+                    message: "gone".into(),
+                })
+            } else {
+                Ok(ok)
+            }
+        }
+    }
+
+    impl Device for Vanishing {
+        fn open(&mut self, _id: Option<c_char>) -> Result<c_char, SdkError> {
+            self.opens += 1;
+            self.result("dhdOpen", 0)
+        }
+        fn system_type(&mut self, _id: c_char) -> Result<c_int, SdkError> {
+            self.result("dhdGetSystemType", 33)
+        }
+        fn set_watchdog(&mut self, _units: u8, _id: c_char) -> Result<Status, SdkError> {
+            self.result("dhdSetWatchdog", Status::Done)
+        }
+        fn enable_force(&mut self, _on: bool, _id: c_char) -> Result<Status, SdkError> {
+            self.result("dhdEnableForce", Status::Done)
+        }
+        fn set_force(&mut self, _f: [f64; 3], _id: c_char) -> Result<Status, SdkError> {
+            self.result("dhdSetForce", Status::Done)
+        }
+        fn position(&mut self, _id: c_char) -> Result<([f64; 3], Status), SdkError> {
+            self.result("dhdGetPosition", ([0.0; 3], Status::Done))
+        }
+        fn linear_velocity(&mut self, _id: c_char) -> Result<([f64; 3], Status), SdkError> {
+            self.result("dhdGetLinearVelocity", ([0.0; 3], Status::Done))
+        }
+        fn com_freq_khz(&mut self, _id: c_char) -> f64 {
+            0.0
+        }
+        fn close(&mut self, _id: c_char) -> Result<Status, SdkError> {
+            self.result("dhdClose", Status::Done)
+        }
+    }
+
+    fn down(tick: &Tick) -> (u64, u64) {
+        match tick.link {
+            Link::Down {
+                next_try_ns,
+                backoff_ns,
+            } => (next_try_ns, backoff_ns),
+            Link::Up { .. } => panic!("the device is up"),
+        }
+    }
+
+    #[test]
+    fn the_reopen_backoff_doubles_from_reopen_min_up_to_reopen_max() {
+        // The shipped defaults: 50 ms, doubling, at most 1 s.
+        let d = DriverConfig::default();
+        assert_eq!((d.reopen_min, d.reopen_max), (0.05, 1.0));
+        let mut dev = Vanishing::default();
+        let start = monotonic_ns();
+        let mut tick = Tick::new(&d, false, 0, 33, start);
+        tick.step(&mut dev, start, start, None);
+        assert!(matches!(tick.link, Link::Up { .. }));
+
+        dev.gone = true;
+        let lost_at = start + 1_000_000;
+        tick.step(&mut dev, lost_at, lost_at, None);
+        let (mut next_try, backoff) = down(&tick);
+        assert_eq!((next_try, backoff), (lost_at + 50_000_000, 50_000_000));
+        // Before the wait is over, no attempt.
+        let opens = dev.opens;
+        tick.step(&mut dev, next_try - 1, next_try - 1, None);
+        assert_eq!(dev.opens, opens);
+
+        let mut waits_ms = Vec::new();
+        for _ in 0..7 {
+            let before = monotonic_ns();
+            tick.step(&mut dev, next_try, next_try, None);
+            let after = monotonic_ns();
+            let (next, backoff) = down(&tick);
+            // Counted from after the failed attempt.
+            assert!(
+                (before + backoff..=after + backoff).contains(&next),
+                "next try {next}, backoff {backoff}, attempt {before}..{after}"
+            );
+            waits_ms.push(backoff / 1_000_000);
+            next_try = next;
+        }
+        assert_eq!(dev.opens, opens + 7);
+        assert_eq!(waits_ms, [100, 200, 400, 800, 1000, 1000, 1000]);
+
+        // Back: up again, and a later loss starts from reopen_min again.
+        dev.gone = false;
+        tick.step(&mut dev, next_try, next_try, None);
+        assert!(matches!(tick.link, Link::Up { .. }));
+        assert_eq!(tick.stats.counters.reopens, 1);
+        dev.gone = true;
+        tick.step(&mut dev, next_try + 1, next_try + 1, None);
+        assert_eq!(down(&tick).1, 50_000_000);
+    }
+}

@@ -167,7 +167,20 @@ fn the_watchdog_zeroes_the_force_when_samples_stop_and_recovers() {
 
 #[test]
 fn sigterm_zeroes_the_force_waits_one_period_disables_and_closes() {
-    let scene = Scene::new("sigterm", "", "");
+    stops_in_order_on(libc::SIGTERM, "sigterm");
+}
+
+#[test]
+fn sigint_zeroes_the_force_waits_one_period_disables_and_closes() {
+    // Ctrl-C at the operator's terminal, and the shipped unit's KillSignal: the same
+    // sequence as SIGTERM.
+    stops_in_order_on(libc::SIGINT, "sigint");
+}
+
+/// The driver stopped by `signal`: exit code 0, the force zeroed, one period's wait,
+/// the force disabled, the device closed, and a zero command last.
+fn stops_in_order_on(signal: i32, tag: &str) {
+    let scene = Scene::new(tag, "", "");
     let _source = ForceSource::start(&scene, [3.0, 0.0, 0.0], 0);
     let ipc = scene.ipc("test-command-reader");
     let commands = ipc
@@ -186,7 +199,7 @@ fn sigterm_zeroes_the_force_waits_one_period_disables_and_closes() {
         read(&mut last);
         (scene.calls().iter().any(|c| applies(c, [3.0, 0.0, 0.0])) && last.is_some()).then_some(())
     });
-    assert_eq!(d.terminate().code(), Some(0));
+    assert_eq!(d.stop_by(signal).code(), Some(0), "{}", d.stderr());
     read(&mut last);
     let calls = scene.calls();
     let n = calls.len();
@@ -206,9 +219,9 @@ fn sigterm_zeroes_the_force_waits_one_period_disables_and_closes() {
 }
 
 #[test]
-fn a_vanished_device_is_logged_once_zeroed_and_reopened() {
-    // About 3 calls a tick: the device vanishes after about a second, for half a second.
-    let scene = Scene::new("vanish", "vanish 3000 0.5\n", "");
+fn a_vanished_device_is_logged_once_zeroed_and_reopened_with_backoff() {
+    // About 3 calls a tick: the device vanishes after about a second, for a second.
+    let scene = Scene::new("vanish", "vanish 3000 1.0\n", "");
     let _source = ForceSource::start(&scene, [1.0, 0.0, 0.0], 0);
     let mut d = Driver::start(&scene, &[]);
     d.wait_for_log("device back");
@@ -238,6 +251,29 @@ fn a_vanished_device_is_logged_once_zeroed_and_reopened() {
         opens[..opens.len() - 1].iter().all(|c| c.rc == "-1"),
         "{opens:?}"
     );
+    // The waits before each attempt double from the scene's driver.reopen_min (50 ms)
+    // up to its driver.reopen_max (200 ms): 50, 100, 200, 200, … A wait never ends
+    // early (each counts from after the failed attempt, by the same CLOCK_MONOTONIC
+    // as the fake's stamps; the first from the start of the tick that lost the device,
+    // a moment before its failed call); it may end late by a scheduling delay, so a
+    // wait is only required to be shorter than the next doubling would be, which is
+    // what tells the doubling and the cap apart.
+    let stamps: Vec<u64> = std::iter::once(calls[lost].ns)
+        .chain(opens.iter().map(|c| c.ns))
+        .collect();
+    let waits_ms: Vec<f64> = stamps
+        .windows(2)
+        .map(|w| (w[1] - w[0]) as f64 / 1e6)
+        .collect();
+    assert!(waits_ms.len() >= 4, "{waits_ms:?}");
+    for (i, &wait) in waits_ms.iter().enumerate() {
+        let expected = (50.0 * f64::from(1 << i.min(8))).min(200.0);
+        let early = if i == 0 { 2.0 } else { 0.0 };
+        assert!(
+            wait >= expected - early && wait < 2.0 * expected,
+            "wait {i} of {waits_ms:?} ms: {expected} ms expected"
+        );
+    }
     let reopened = lost
         + calls[lost..]
             .iter()

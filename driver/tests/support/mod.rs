@@ -231,8 +231,23 @@ impl Driver {
 
     /// Starts the driver with the SDK library `lib` (by `--dhd-lib`).
     pub fn start_with_lib(scene: &Scene, lib: &Path, args: &[&str]) -> Self {
+        Self::start_via(&[], scene, lib, args)
+    }
+
+    /// Starts the driver as [`Driver::start_with_lib`] does, under `launcher` (such as
+    /// `ip netns exec NS`, which execs it: the pid signalled is the driver's); an empty
+    /// `launcher` runs the driver itself.
+    pub fn start_via(launcher: &[&str], scene: &Scene, lib: &Path, args: &[&str]) -> Self {
         let stderr = scene.dir.join(format!("stderr-{}.txt", unique("d")));
-        let child = Command::new(driver_bin())
+        let mut command = match launcher.split_first() {
+            Some((program, rest)) => {
+                let mut c = Command::new(program);
+                c.args(rest).arg(driver_bin());
+                c
+            }
+            None => Command::new(driver_bin()),
+        };
+        let child = command
             .arg("--config")
             .arg(&scene.config)
             .arg("--dhd-lib")
@@ -274,9 +289,14 @@ impl Driver {
 
     /// Sends SIGTERM and waits for the driver to exit.
     pub fn terminate(&mut self) -> ExitStatus {
+        self.stop_by(libc::SIGTERM)
+    }
+
+    /// Sends `signal` and waits for the driver to exit.
+    pub fn stop_by(&mut self, signal: i32) -> ExitStatus {
         let pid = self.child.as_ref().expect("running").id();
         // SAFETY: plain FFI; the pid is our own child's, not yet reaped.
-        unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+        unsafe { libc::kill(pid as i32, signal) };
         self.wait()
     }
 }
