@@ -1,8 +1,11 @@
 //! Issue 12 §3, the loopback test: a robot `hapticd run` on the simulator and an
 //! operator `hapticd run` linked over Zenoh on 127.0.0.1. The operator's own 1 kHz loop
 //! pushes on the robot's obstacles; the operator's `<prefix>/command` reaches the
-//! robot's; a robot that goes away gives STALE_LINK and the fade at the operator, and
-//! a zero command would have gone out at the robot before; a robot that comes back is
+//! robot's; a robot frozen by SIGSTOP (the loopback's cut link) gives STALE_LINK within
+//! `remote.stale_after` and the force at zero within `remote.stale_after +
+//! haptics.fade` of the freeze, plus a stated slack, and is picked up again when
+//! thawed; a robot that goes away gives STALE_LINK and the fade at the operator, and a
+//! zero command would have gone out at the robot before; a robot that comes back is
 //! picked up again by itself.
 //!
 //! `hapticd-omega` and the simulated base following the command (branches `omega` and
@@ -14,7 +17,8 @@ mod support;
 use std::time::Duration;
 use support::daemon::Scene;
 use support::remote::{
-    CommandSource, command_watch, config, fade, force_watch, free_port, stale_link, stats_watch,
+    CommandSource, assert_fade_after_cut, command_watch, config, fade, force_watch, free_port,
+    stale_link, stats_watch,
 };
 
 const PATIENCE: Duration = Duration::from_secs(30);
@@ -107,13 +111,41 @@ fn robot_and_operator_over_loopback() {
         "zero command {gap} ns after the last one"
     );
 
+    // The robot freezes (SIGSTOP: the kernel stops every thread at once, so nothing
+    // is sent after it, while its connection stays open: a cut link on the loopback).
+    // STALE_LINK within remote.stale_after and the force at zero within
+    // stale_after + fade, measured from the moment of the freeze.
+    forces.until("a fresh link pushing back", PATIENCE, |s| {
+        s.last()
+            .is_some_and(|s| !stale_link(s) && s.magnitude_n > 0.05)
+    });
+    let cut_ns = hapticd::time::monotonic_ns();
+    robot_daemon.signal(libc::SIGSTOP);
+    let samples = forces.until("STALE_LINK and zero force", PATIENCE, |s| {
+        s.iter()
+            .any(|s| s.stamp_ns > cut_ns && stale_link(s) && s.magnitude_n == 0.0)
+    });
+    assert_fade_after_cut(&samples, cut_ns, 0.0);
+    // Thawed, it is picked up again by itself.
+    let seen = forces.all().len();
+    robot_daemon.signal(libc::SIGCONT);
+    forces.until("a fresh link after the freeze", PATIENCE, |s| {
+        s[seen..].iter().any(|s| !stale_link(s) && s.range_seq > 0)
+    });
+
     // The robot goes away: STALE_LINK, and the force fades to zero within
     // stale_after + fade, by the operator's stamps.
     // Counted before the stop: however long the stop and this thread take, the fresh
     // samples before the first stale one stay in the window.
     let seen = forces.all().len();
     robot_daemon.signal(libc::SIGTERM);
-    assert_eq!(robot_daemon.wait(), Some(0));
+    let code = robot_daemon.wait();
+    assert_eq!(
+        code,
+        Some(0),
+        "the robot's log:\n{}",
+        robot_daemon.log.seen.lock().unwrap().join("\n")
+    );
     let samples = forces.until("STALE_LINK and zero force", PATIENCE, |s| {
         s[seen.saturating_sub(1)..]
             .iter()

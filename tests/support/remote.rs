@@ -196,3 +196,104 @@ pub fn fade(samples: &[ForceSample]) -> Option<(u64, u64)> {
         zero.stamp_ns - stale.stamp_ns,
     ))
 }
+
+/// `remote.stale_after`, the default (ns).
+pub const STALE_AFTER_NS: u64 = 100_000_000;
+/// `haptics.fade`, the default (ns).
+pub const FADE_NS: u64 = 200_000_000;
+/// What the bounds of a lost link allow beyond the specified times, for what is not the
+/// daemons' doing: a snapshot the robot sent just before the cut that the operator's
+/// link thread reads a few ms after it (its receipt counts from then), the 1 kHz
+/// loop's and the robot's 2 ms forwarding poll's granularity, and the moment between
+/// the test's stamp and the cut itself. Not a performance margin: the times are the
+/// specified failure behaviour, which a correct daemon meets with ~1 ms to spare.
+pub const LINK_SLACK_NS: u64 = 25_000_000;
+
+/// How a lost link faded at the operator, measured from `cut_ns`, the test's
+/// CLOCK_MONOTONIC just before it cut the link (the daemon's stamps are the same
+/// clock, in another network namespace too).
+#[derive(Debug, Clone, Copy)]
+pub struct Fade {
+    /// From the cut to the first sample with STALE_LINK (ns).
+    pub to_stale_ns: u64,
+    /// From the cut to the first STALE_LINK sample at zero force (ns).
+    pub to_zero_ns: u64,
+    /// The force when the link was cut (N).
+    pub at_cut_n: f32,
+}
+
+/// Checks the fade of a link cut at `cut_ns` in `samples` (every force sample the
+/// watch gathered, up to a zero one with STALE_LINK after the cut): the link was fresh
+/// at the cut with more than `min_force_n`; STALE_LINK came within
+/// `remote.stale_after`, zero force within `remote.stale_after + haptics.fade`, each
+/// plus [`LINK_SLACK_NS`]; and from STALE_LINK on the force only fell (SPEC §8.5).
+pub fn assert_fade_after_cut(samples: &[ForceSample], cut_ns: u64, min_force_n: f32) -> Fade {
+    let before = samples
+        .iter()
+        .rev()
+        .find(|s| s.stamp_ns <= cut_ns)
+        .expect("force samples before the cut");
+    assert!(
+        !stale_link(before) && before.magnitude_n > min_force_n,
+        "a fresh link pushing back with more than {min_force_n} N at the cut: {before:?}"
+    );
+    let after: Vec<&ForceSample> = samples.iter().filter(|s| s.stamp_ns > cut_ns).collect();
+    // The watch reads every 2 ms from a buffer of 64 samples, one a tick. Had it lost
+    // some (its thread stalled for more than 64 ms), the first stale sample seen would
+    // be later than the first there was: the bounds only get harder, and a failure
+    // says so.
+    let lost: u64 = std::iter::once(before)
+        .chain(after.iter().copied())
+        .collect::<Vec<_>>()
+        .windows(2)
+        .map(|w| w[1].seq.saturating_sub(w[0].seq + 1))
+        .sum();
+    let stale = after
+        .iter()
+        .find(|s| stale_link(s))
+        .expect("a STALE_LINK sample after the cut");
+    let zero = after
+        .iter()
+        .find(|s| stale_link(s) && s.magnitude_n == 0.0)
+        .expect("a zero STALE_LINK sample after the cut");
+    let ms = |ns: u64| ns as f64 / 1e6;
+    let fade = Fade {
+        to_stale_ns: stale.stamp_ns - cut_ns,
+        to_zero_ns: zero.stamp_ns - cut_ns,
+        at_cut_n: before.magnitude_n,
+    };
+    // Shown with --nocapture, and with a failure.
+    eprintln!(
+        "link cut with {:.2} N: STALE_LINK after {:.1} ms, zero force after {:.1} ms",
+        fade.at_cut_n,
+        ms(fade.to_stale_ns),
+        ms(fade.to_zero_ns)
+    );
+    assert!(
+        fade.to_stale_ns <= STALE_AFTER_NS + LINK_SLACK_NS,
+        "STALE_LINK {:.1} ms after the cut: remote.stale_after is {:.0} ms (+{:.0} ms \
+         slack); {lost} samples lost by the test's watch",
+        ms(fade.to_stale_ns),
+        ms(STALE_AFTER_NS),
+        ms(LINK_SLACK_NS)
+    );
+    assert!(
+        fade.to_zero_ns <= STALE_AFTER_NS + FADE_NS + LINK_SLACK_NS,
+        "zero force {:.1} ms after the cut: remote.stale_after + haptics.fade is {:.0} ms \
+         (+{:.0} ms slack); {lost} samples lost by the test's watch",
+        ms(fade.to_zero_ns),
+        ms(STALE_AFTER_NS + FADE_NS),
+        ms(LINK_SLACK_NS)
+    );
+    let fading: Vec<f32> = after
+        .iter()
+        .skip_while(|s| !stale_link(s))
+        .take_while(|s| s.seq <= zero.seq)
+        .map(|s| s.magnitude_n)
+        .collect();
+    assert!(
+        fading.windows(2).all(|w| w[1] <= w[0]),
+        "the force rose while fading: {fading:?}"
+    );
+    fade
+}

@@ -259,14 +259,20 @@ impl TwistIn {
     /// Waits until a publisher notifies or `timeout` passes, then returns the newest
     /// twist waiting, if any, and whether a notification came. A publisher that does
     /// not notify is found at the timeout.
+    ///
+    /// A wait cut short by a signal is an early wake-up, not an error: Linux ends
+    /// such a wait with EINTR after the process was stopped and continued (SIGSTOP or
+    /// Ctrl-Z, then SIGCONT) even where no handler runs (signal(7)), and a daemon
+    /// that was paused must go on, not stop.
     pub fn wait(
         &self,
         timeout: std::time::Duration,
     ) -> Result<(Option<TwistSample>, bool), IpcError> {
         let mut notified = false;
-        self.listener
-            .timed_wait(|_| notified = true, timeout)
-            .map_err(IpcError::Wait)?;
+        match self.listener.timed_wait(|_| notified = true, timeout) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(IpcError::Wait(e)),
+        }
         Ok((receive_newest(&self.subscriber)?, notified))
     }
 }
