@@ -1,25 +1,44 @@
-//! Issue 12 §3, the network-namespace test: the robot and the operator in two network
+//! Issue 12 §3, the network-namespace test: the telepresence loop of
+//! tests/telepresence.rs with the robot and the operator station in two network
 //! namespaces joined by a veth pair (iproute2's `ip netns`), as two machines on one
-//! link. Cutting the link (`ip link set … down`) gives STALE_LINK and the fade at the
-//! operator within remote.stale_after + haptics.fade (100 ms + 200 ms, judged by the
-//! daemon's own stamps) and a zero command at the robot; restoring it recovers.
+//! link. In the operator's namespace `hapticd run` and `hapticd-omega` on the fake SDK,
+//! whose handle is pushed forward; in the robot's `hapticd run` with the simulator
+//! driven by the forwarded command towards the wall of `wall_head_on`.
+//!
+//! Cutting the link (`ip link set … down`) must give, measured from the moment of the
+//! cut (the test's CLOCK_MONOTONIC just before the `ip` command; namespaces share that
+//! clock, so the daemons' stamps compare with it):
+//! - STALE_LINK at the operator within `remote.stale_after` (100 ms),
+//! - the force faded to zero there within `remote.stale_after + haptics.fade`
+//!   (100 ms + 200 ms), and the handle back to its centring spring alone,
+//! - one zero command at the robot within `remote.stale_after` (plus the forwarding's
+//!   2 ms poll), and the platform braking to rest;
+//!
+//! each with a slack of 25 ms for what is not the daemons' doing
+//! ([`support::remote::LINK_SLACK_NS`]). Restoring the
+//! link recovers by itself: a fresh link, the wall's force on the handle, the command
+//! at the robot and the platform driving again.
 //!
 //! The test's own iceoryx2 ports stay in the host's network namespace: iceoryx2 works
 //! through shared memory and files, which `ip netns exec` does not separate.
 //!
 //! Where the machine refuses namespaces (no CAP_SYS_ADMIN, no iproute2), the test
-//! prints why and returns: skipped, visibly, never silently passed.
+//! says so on the process's standard error past libtest's capture
+//! ([`support::skip`]) and returns: skipped, visibly, never silently passed.
 
 mod support;
 
-use hapticd_bench::scene::Lines;
-use std::process::{Child, Command, Stdio};
+use hapticd::time::monotonic_ns;
+use std::process::Command;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
-use support::daemon::Scene;
-use support::remote::{CommandSource, command_watch, config, fade, force_watch, stale_link};
-
-const PATIENCE: Duration = Duration::from_secs(30);
+use support::daemon::{PATIENCE, Scene};
+use support::driver::{Driver, fake_lib, wait_for};
+use support::remote::{
+    FADE_NS, LINK_SLACK_NS, STALE_AFTER_NS, assert_fade_after_cut, command_watch, force_watch,
+    stale_link,
+};
+use support::station::{self, SPRING_N, at_commanded_speed};
 
 fn ip(args: &[&str]) -> Result<(), String> {
     let out = Command::new("ip")
@@ -56,6 +75,7 @@ impl Link {
             dev: [format!("hdr{id}"), format!("hdo{id}")],
             addr: [format!("10.231.{subnet}.1"), format!("10.231.{subnet}.2")],
         };
+        // On a failure below, `link` is dropped: what was made of it is removed.
         for ns in &link.ns {
             ip(&["netns", "add", ns])?;
         }
@@ -94,61 +114,11 @@ impl Link {
 
 impl Drop for Link {
     fn drop(&mut self) {
+        // A pair made but not yet moved into the namespaces is in the host's.
+        let _ = ip(&["link", "del", &self.dev[0]]);
         for ns in &self.ns {
             let _ = ip(&["netns", "del", ns]);
         }
-    }
-}
-
-/// `hapticd run` inside a namespace; `ip netns exec` execs it, so the pid is its own.
-struct InNs {
-    child: Child,
-    log: Lines,
-}
-
-impl InNs {
-    fn start(ns: &str, config: &std::path::Path) -> Self {
-        let mut child = Command::new("ip")
-            .args(["netns", "exec", ns])
-            .arg(support::hapticd_bin())
-            .arg("run")
-            .arg("--config")
-            .arg(config)
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("ip netns exec hapticd run");
-        let log = Lines::gather(child.stderr.take().unwrap());
-        Self { child, log }
-    }
-
-    fn wait_for(&self, what: &str, pred: impl Fn(&str) -> bool) {
-        let until = std::time::Instant::now() + PATIENCE;
-        while std::time::Instant::now() < until {
-            if let Some(l) = self.log.next(Duration::from_millis(200))
-                && pred(&l)
-            {
-                return;
-            }
-        }
-        panic!("{what}: not within {PATIENCE:?}");
-    }
-}
-
-impl Drop for InNs {
-    fn drop(&mut self) {
-        // SAFETY: plain FFI on our own child's pid.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        for _ in 0..100 {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -157,77 +127,148 @@ fn a_cut_link_fades_the_force_and_stops_the_robot_then_recovers() {
     let link = match Link::new() {
         Ok(l) => l,
         Err(why) => {
-            println!("SKIPPED: network namespaces refused on this machine: {why}");
-            eprintln!("SKIPPED: network namespaces refused on this machine: {why}");
+            support::skip(&format!(
+                "network namespaces refused on this machine: {why}"
+            ));
             return;
         }
     };
-    let (robot, operator) = (Scene::new("nrob"), Scene::new("nop"));
+    let in_robot = ["ip", "netns", "exec", link.ns[0].as_str()];
+    let in_operator = ["ip", "netns", "exec", link.ns[1].as_str()];
+    let robot = Scene::new("nrob");
     let key = format!("{}/link", robot.domain);
     let endpoint = format!("tcp/{}:7447", link.addr[0]);
-    let robot_config = config(
+    let robot_config = station::robot_config(
         &robot,
-        "robot",
         &format!(
             "role = \"robot\"\nlisten = [\"{endpoint}\"]\nallow_plaintext = true\nkey_prefix = \"{key}\"\n"
         ),
-        "",
     );
-    let operator_config = config(
-        &operator,
-        "operator",
+    let station = station::operator_station(
+        "nop",
         &format!(
             "role = \"operator\"\nconnect = [\"{endpoint}\"]\nallow_plaintext = true\nkey_prefix = \"{key}\"\n"
         ),
-        "",
     );
-    let robot_daemon = InNs::start(&link.ns[0], &robot_config);
-    robot_daemon.wait_for("the robot's link", |l| l.contains("remote: robot on"));
-    let operator_daemon = InNs::start(&link.ns[1], &operator_config);
-    operator_daemon.wait_for("the snapshots", |l| {
+    let mut robot_daemon = robot.daemon_via(&in_robot, &robot_config, &[]);
+    robot_daemon
+        .log
+        .wait_for("the simulator driven by the command", |l| {
+            l.contains("simulator: scenario wall_head_on") && l.contains("the command")
+        });
+    robot_daemon
+        .log
+        .wait_for("the robot's link", |l| l.contains("remote: robot on"));
+    let mut operator_daemon = robot.daemon_via(&in_operator, &station.config, &[]);
+    operator_daemon.log.wait_for("the snapshots", |l| {
         l.contains("remote: snapshots from the robot")
     });
-
-    let forces = force_watch(&operator.prefix, &operator.domain);
+    let forces = force_watch(&station.prefix, &station.domain);
     let at_robot = command_watch(&robot.prefix, &robot.domain);
-    let _handle = CommandSource::start(&operator.prefix, &operator.domain, 0.25);
-    forces.until("force on a fresh link", PATIENCE, |s| {
-        s.iter().any(|s| !stale_link(s) && s.magnitude_n > 0.05)
+    let mut driver = Driver::start_via(&in_operator, &station, &fake_lib(), &[]);
+
+    // The handle drives the robot, and the robot's wall pushes the handle back.
+    station::wait_for_twist(
+        &robot,
+        "drove at the handle's command",
+        &driver,
+        at_commanded_speed,
+    );
+    forces.until("a force back from the robot's wall", PATIENCE, |s| {
+        s.iter()
+            .any(|s| !stale_link(s) && s.range_seq > 0 && s.force_n[0] < -1.0)
+    });
+    wait_for("the wall's force on the handle", || {
+        station::applied_fx(&station, 0)
+            .into_iter()
+            .find(|(_, fx)| *fx < SPRING_N - 1.0)
     });
     at_robot.until("the command at the robot", PATIENCE, |c| {
-        c.iter().filter(|c| (c.vx_mps - 0.25).abs() < 1e-9).count() > 20
+        c.iter().filter(|c| at_commanded_speed(c)).count() > 20
     });
 
     // Cut.
-    let (seen_forces, seen_commands) = (forces.all().len(), at_robot.all().len());
+    let seen_commands = at_robot.all().len();
+    let cut_ns = monotonic_ns();
     link.set(false);
+
+    // At the operator: STALE_LINK, then the fade to zero, by the daemon's stamps.
     let samples = forces.until("STALE_LINK and zero force", PATIENCE, |s| {
-        s[seen_forces..]
-            .iter()
-            .any(|s| stale_link(s) && s.magnitude_n == 0.0)
+        s.iter()
+            .any(|s| s.stamp_ns > cut_ns && stale_link(s) && s.magnitude_n == 0.0)
     });
-    let (to_stale, to_zero) = fade(&samples[seen_forces.saturating_sub(1)..]).expect("a fade");
+    assert_fade_after_cut(&samples, cut_ns, 1.0);
+    let ms = |ns: u64| ns as f64 / 1e6;
+
+    // On the handle: the centring spring alone once the fade is over.
+    let (spring_ns, _) = wait_for("the centring spring alone on the handle", || {
+        station::applied_fx(&station, cut_ns)
+            .into_iter()
+            .find(|(_, fx)| (fx - SPRING_N).abs() < 1e-6)
+    });
     assert!(
-        to_stale <= 200_000_000,
-        "STALE_LINK {to_stale} ns after the newest frame"
+        spring_ns - cut_ns <= STALE_AFTER_NS + FADE_NS + LINK_SLACK_NS,
+        "the handle's force {:.1} ms after the cut down to the spring alone",
+        ms(spring_ns - cut_ns)
     );
-    assert!(to_zero <= 201_000_000, "zero {to_zero} ns after STALE_LINK");
-    at_robot.until("a zero command at the robot", PATIENCE, |c| {
+
+    // At the robot: one zero command, stale_after after the last command came, and the
+    // platform brakes to rest.
+    let commands = at_robot.until("a zero command at the robot", PATIENCE, |c| {
         c[seen_commands..].iter().any(|c| c.vx_mps == 0.0)
     });
-
-    // Restore: snapshots and commands flow again, by themselves.
+    let zero_command = commands[seen_commands..]
+        .iter()
+        .find(|c| c.vx_mps == 0.0)
+        .unwrap();
+    assert_eq!((zero_command.vy_mps, zero_command.wz_radps), (0.0, 0.0));
+    let to_zero_command = zero_command.stamp_ns.saturating_sub(cut_ns);
+    eprintln!(
+        "handle at the spring alone after {:.1} ms, zero command after {:.1} ms",
+        ms(spring_ns - cut_ns),
+        ms(to_zero_command)
+    );
+    assert!(
+        to_zero_command <= STALE_AFTER_NS + 2_000_000 + LINK_SLACK_NS,
+        "zero command {:.1} ms after the cut",
+        ms(to_zero_command)
+    );
+    station::wait_for_twist(&robot, "braked to rest", &driver, |t| {
+        t.vx_mps == 0.0 && t.vy_mps == 0.0 && t.wz_radps == 0.0
+    });
+    // Nothing more is forwarded while the link is down: the zero was the last, and
+    // the only one.
     std::thread::sleep(Duration::from_millis(300));
+    let down: Vec<_> = at_robot.all()[seen_commands..].to_vec();
+    let zeros = down.iter().filter(|c| c.vx_mps == 0.0).count();
+    assert!(
+        zeros == 1 && down.last().is_some_and(|c| c.vx_mps == 0.0),
+        "one zero command, then nothing: {down:?}"
+    );
+
+    // Restore: the link, the force on the handle and the command come back by
+    // themselves.
     let (seen_forces, seen_commands) = (forces.all().len(), at_robot.all().len());
+    let up_ns = monotonic_ns();
     link.set(true);
-    forces.until("a fresh link again", PATIENCE, |s| {
-        s[seen_forces..].iter().any(|s| !stale_link(s))
+    forces.until("a fresh link pushing back again", PATIENCE, |s| {
+        s[seen_forces..]
+            .iter()
+            .any(|s| !stale_link(s) && s.force_n[0] < -1.0)
+    });
+    wait_for("the wall's force on the handle again", || {
+        station::applied_fx(&station, up_ns)
+            .into_iter()
+            .find(|(_, fx)| *fx < SPRING_N - 1.0)
     });
     at_robot.until("the command at the robot again", PATIENCE, |c| {
-        c[seen_commands..]
-            .iter()
-            .any(|c| (c.vx_mps - 0.25).abs() < 1e-9)
+        c[seen_commands..].iter().any(at_commanded_speed)
     });
-    drop(operator_daemon);
-    drop(robot_daemon);
+    station::wait_for_twist(&robot, "drove again", &driver, at_commanded_speed);
+
+    assert_eq!(driver.terminate().code(), Some(0), "{}", driver.stderr());
+    operator_daemon.signal(libc::SIGTERM);
+    assert_eq!(operator_daemon.wait(), Some(0));
+    robot_daemon.signal(libc::SIGTERM);
+    assert_eq!(robot_daemon.wait(), Some(0));
 }

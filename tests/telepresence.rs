@@ -14,48 +14,26 @@
 
 mod support;
 
-#[path = "../driver/tests/support/mod.rs"]
-mod driver_support;
-
-use hapticd::ipc::{Ipc, receive_newest};
-use std::time::{Duration, Instant};
 use support::daemon::{PATIENCE, Scene};
+use support::driver::{Driver, wait_for};
 use support::remote::{force_watch, free_port, stale_link};
-
-/// The handle: centred for the first 300 readings (the driver's deliberate start),
-/// then 2.5 cm forward. The rate control's 20 (m/s)/m beyond the 5 mm dead band makes
-/// that 0.4 m/s forward.
-const SCRIPT: &str = "position 1 0 0 0\nposition 300 0.025 0 0\n";
-const COMMANDED: f64 = 0.4;
-/// The centring spring alone at 2.5 cm: 50 N/m × 0.025 m, backwards.
-const SPRING_N: f64 = -1.25;
+use support::station::{self, SPRING_N, at_commanded_speed};
 
 #[test]
 fn the_handle_drives_the_remote_robot_and_feels_its_wall() {
     let robot = Scene::new("tprob");
-    let station = driver_support::Scene::new("tpop", SCRIPT, "");
     let port = free_port();
     let key = format!("{}/link", robot.domain);
-
-    let robot_config = robot.dir.join("robot.toml");
-    std::fs::write(
-        &robot_config,
-        format!(
-            "[source]\nranges = \"sim\"\ntwist = \"sim\"\n\n[ipc]\nprefix = \"{}\"\ndomain = \"{}\"\n\n\
-             [telemetry]\nreport_every = 0.5\n\n[sim]\nscenario = \"wall_head_on\"\ndrive = \"command\"\n\n\
-             [remote]\nrole = \"robot\"\nlisten = [\"tcp/127.0.0.1:{port}\"]\nkey_prefix = \"{key}\"\n",
-            robot.prefix, robot.domain
+    let robot_config = station::robot_config(
+        &robot,
+        &format!("role = \"robot\"\nlisten = [\"tcp/127.0.0.1:{port}\"]\nkey_prefix = \"{key}\"\n"),
+    );
+    let station = station::operator_station(
+        "tpop",
+        &format!(
+            "role = \"operator\"\nconnect = [\"tcp/127.0.0.1:{port}\"]\nkey_prefix = \"{key}\"\n"
         ),
-    )
-    .unwrap();
-    // The station's one file: [ipc] and [driver] from the driver's scene, and the
-    // operator's [remote].
-    let mut text = std::fs::read_to_string(&station.config).unwrap();
-    text.push_str(&format!(
-        "\n[telemetry]\nreport_every = 0.5\n\n[remote]\nrole = \"operator\"\n\
-         connect = [\"tcp/127.0.0.1:{port}\"]\nkey_prefix = \"{key}\"\n"
-    ));
-    std::fs::write(&station.config, text).unwrap();
+    );
 
     let robot_daemon = robot.daemon(&robot_config, &[]);
     robot_daemon
@@ -68,27 +46,16 @@ fn the_handle_drives_the_remote_robot_and_feels_its_wall() {
         l.contains("remote: snapshots from the robot")
     });
     let forces = force_watch(&station.prefix, &station.domain);
-    let mut driver = driver_support::Driver::start(&station, &[]);
+    let mut driver = Driver::start(&station, &[]);
 
     // The robot's base, which only the command moves, drives forward at the handle's
     // command.
-    let ipc = Ipc::open(&robot.prefix, &robot.domain, "test-odometry").expect("node");
-    let twists = ipc.twist_subscriber().expect("the robot's twist");
-    let until = Instant::now() + PATIENCE;
-    let mut moving = None;
-    while moving.is_none() && Instant::now() < until {
-        moving = receive_newest(&twists)
-            .expect("receive twist")
-            .filter(|t| (t.vx_mps - COMMANDED).abs() < 1e-9);
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let moving = moving.unwrap_or_else(|| {
-        panic!(
-            "the robot never drove at the handle's {COMMANDED} m/s; driver:\n{}",
-            driver.stderr()
-        )
-    });
-    assert_eq!((moving.vy_mps, moving.wz_radps), (0.0, 0.0));
+    station::wait_for_twist(
+        &robot,
+        "drove at the handle's command",
+        &driver,
+        at_commanded_speed,
+    );
 
     // The operator's loop feels the wall ahead of the robot, on a fresh link, pushing
     // the handle back.
@@ -102,12 +69,10 @@ fn the_handle_drives_the_remote_robot_and_feels_its_wall() {
     );
 
     // And the driver puts it on the handle: more than its centring spring alone.
-    let applied = driver_support::wait_for("the wall's force on the handle", || {
-        station
-            .calls()
+    let applied = wait_for("the wall's force on the handle", || {
+        station::applied_fx(&station, 0)
             .into_iter()
-            .filter(|c| c.name == "dhdSetForce" && c.rc == "0")
-            .map(|c| c.nums()[0])
+            .map(|(_, fx)| fx)
             .find(|fx| *fx < SPRING_N - 1.0)
     });
     assert!(applied >= -10.0, "saturated at driver.force_max: {applied}");

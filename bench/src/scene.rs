@@ -310,7 +310,27 @@ impl Scene {
 /// Starts `hapticd run --config CONFIG ARGS` from `hapticd`, logging at info; returns
 /// the child and the gathered lines of its stderr (the log) and stdout (the summary).
 pub fn spawn_run(hapticd: &Path, config: &Path, args: &[&str]) -> Result<(Child, Lines, Lines)> {
-    let mut child = Command::new(hapticd)
+    spawn_run_via(&[], hapticd, config, args)
+}
+
+/// [`spawn_run`] under a launcher that execs its last argument, such as
+/// `ip netns exec NS` (which execs without forking, so the child's pid is hapticd's);
+/// an empty `launcher` runs hapticd itself.
+pub fn spawn_run_via(
+    launcher: &[&str],
+    hapticd: &Path,
+    config: &Path,
+    args: &[&str],
+) -> Result<(Child, Lines, Lines)> {
+    let mut command = match launcher.split_first() {
+        Some((program, rest)) => {
+            let mut c = Command::new(program);
+            c.args(rest).arg(hapticd);
+            c
+        }
+        None => Command::new(hapticd),
+    };
+    let mut child = command
         .arg("run")
         .arg("--config")
         .arg(config)

@@ -253,8 +253,14 @@ impl Scene {
 
     /// Starts `hapticd run` on `config` with `args` added.
     pub fn daemon(&self, config: &Path, args: &[&str]) -> Daemon {
-        let (child, log, out) =
-            scene::spawn_run(&hapticd_bin(), config, args).expect("hapticd run starts");
+        self.daemon_via(&[], config, args)
+    }
+
+    /// Starts `hapticd run` as [`Scene::daemon`] does, under `launcher` (such as
+    /// `ip netns exec NS`, which execs it: the pid signalled is hapticd's).
+    pub fn daemon_via(&self, launcher: &[&str], config: &Path, args: &[&str]) -> Daemon {
+        let (child, log, out) = scene::spawn_run_via(launcher, &hapticd_bin(), config, args)
+            .expect("hapticd run starts");
         Daemon {
             child: Some(child),
             log: Lines::of(log),

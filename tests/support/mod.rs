@@ -3,7 +3,12 @@
 #![allow(dead_code)]
 
 pub mod daemon;
+/// The driver's test helpers (the fake SDK built, its scene and call log, the driver
+/// in its own process), shared with `driver/tests/`.
+#[path = "../../driver/tests/support/mod.rs"]
+pub mod driver;
 pub mod remote;
+pub mod station;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
