@@ -15,9 +15,9 @@
 //!   2 ms poll), and the platform braking to rest;
 //!
 //! each with a slack of 25 ms for what is not the daemons' doing
-//! ([`support::remote::LINK_SLACK_NS`]). Restoring the
-//! link recovers by itself: a fresh link, the wall's force on the handle, the command
-//! at the robot and the platform driving again.
+//! ([`support::remote::LINK_SLACK_NS`]). Restoring the link recovers by itself: a
+//! fresh link, the wall's force on the handle, the command at the robot and the
+//! platform driving again.
 //!
 //! The test's own iceoryx2 ports stay in the host's network namespace: iceoryx2 works
 //! through shared memory and files, which `ip netns exec` does not separate.
@@ -156,9 +156,8 @@ fn a_cut_link_fades_the_force_and_stops_the_robot_then_recovers() {
         .wait_for("the simulator driven by the command", |l| {
             l.contains("simulator: scenario wall_head_on") && l.contains("the command")
         });
-    robot_daemon
-        .log
-        .wait_for("the robot's link", |l| l.contains("remote: robot on"));
+    // (Its link is up once the operator has its snapshots, below; the log's lines are
+    // read once, in order, so one wait for each line in turn could miss the earlier.)
     let mut operator_daemon = robot.daemon_via(&in_operator, &station.config, &[]);
     operator_daemon.log.wait_for("the snapshots", |l| {
         l.contains("remote: snapshots from the robot")
@@ -197,7 +196,8 @@ fn a_cut_link_fades_the_force_and_stops_the_robot_then_recovers() {
         s.iter()
             .any(|s| s.stamp_ns > cut_ns && stale_link(s) && s.magnitude_n == 0.0)
     });
-    assert_fade_after_cut(&samples, cut_ns, 1.0);
+    // The force at the cut varies with where the platform is; any real force fades.
+    assert_fade_after_cut(&samples, cut_ns, 0.2);
     let ms = |ns: u64| ns as f64 / 1e6;
 
     // On the handle: the centring spring alone once the fade is over.
