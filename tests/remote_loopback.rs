@@ -48,12 +48,15 @@ fn robot_and_operator_over_loopback() {
         .log
         .wait_for("the operator's link", |l| l.contains("remote: operator on"));
     let mut robot_daemon = robot.daemon(&robot_config, &[]);
+    // The clock and the first snapshot come in either order.
     operator_daemon
         .log
-        .wait_for("the clock", |l| l.contains("remote: clock synchronised"));
-    operator_daemon.log.wait_for("the snapshots", |l| {
-        l.contains("remote: snapshots from the robot")
-    });
+        .wait_for_in_any_order("the clock", |l| l.contains("remote: clock synchronised"));
+    operator_daemon
+        .log
+        .wait_for_in_any_order("the snapshots", |l| {
+            l.contains("remote: snapshots from the robot")
+        });
 
     // The operator's loop feels the robot's corridor, on a fresh link.
     let forces = force_watch(&operator.prefix, &operator.domain);

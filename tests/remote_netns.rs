@@ -156,8 +156,9 @@ fn a_cut_link_fades_the_force_and_stops_the_robot_then_recovers() {
         .wait_for("the simulator driven by the command", |l| {
             l.contains("simulator: scenario wall_head_on") && l.contains("the command")
         });
-    // (Its link is up once the operator has its snapshots, below; the log's lines are
-    // read once, in order, so one wait for each line in turn could miss the earlier.)
+    robot_daemon
+        .log
+        .wait_for_in_any_order("the robot's link", |l| l.contains("remote: robot on"));
     let mut operator_daemon = robot.daemon_via(&in_operator, &station.config, &[]);
     operator_daemon.log.wait_for("the snapshots", |l| {
         l.contains("remote: snapshots from the robot")

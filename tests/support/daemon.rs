@@ -191,6 +191,15 @@ impl Lines {
         self.seen.lock().unwrap().iter().any(|l| pred(l))
     }
 
+    /// Waits for a line that satisfies `pred` and returns it, counting the lines that
+    /// earlier waits read past: for start-up lines whose order is not fixed, where
+    /// [`Lines::wait_for`] after a wait for a later line would miss an earlier one.
+    pub fn wait_for_in_any_order(&self, what: &str, pred: impl Fn(&str) -> bool) -> String {
+        // A line read after this look is still in the channel for the wait.
+        let earlier = self.seen.lock().unwrap().iter().find(|l| pred(l)).cloned();
+        earlier.unwrap_or_else(|| self.wait_for(what, pred))
+    }
+
     /// Waits for a line that satisfies `pred` and returns it.
     pub fn wait_for(&self, what: &str, pred: impl Fn(&str) -> bool) -> String {
         self.inner.wait_for(PATIENCE, pred).unwrap_or_else(|| {
