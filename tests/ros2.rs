@@ -284,35 +284,68 @@ fn the_sdk_receives_each_sonars_range() {
     );
 }
 
-/// Twist: the SDK publishes `Twist` on `/cmd_vel` towards a wall, and the force pushes
-/// back as with an iceoryx2 twist; when the SDK stops, the twist goes stale.
-#[test]
-fn a_twist_from_ros2_drives_the_force_and_goes_stale() {
-    let rig = Ros2Rig::start("ros2-twist", "ros2", "", wall_frame);
+/// Twist in: the SDK publishes the twist as `kind` (`peer.py twist`'s TYPE) on
+/// `topic`, towards a wall, with `extra` the `[ros2]` keys that read it; the force
+/// pushes back as with an iceoryx2 twist, and when the SDK stops, the twist goes stale.
+fn twist_in_drives_the_force_and_goes_stale(tag: &str, kind: &str, topic: &str, extra: &str) {
+    let rig = Ros2Rig::start(tag, "ros2", extra, wall_frame);
     let listener = rig.scene.listener(0.05);
-    let twist = Peer::start(&["twist", &rig.port.to_string(), "0.3", "0.0"]);
+    let twist = Peer::start(&["twist", &rig.port.to_string(), "0.3", "0.0", kind, topic]);
     listener.until("pushing back", pushing);
     drop(twist);
     listener.until("stale twist", |v| flags_of(v) & flags::STALE_TWIST != 0);
     drop(rig);
 }
 
+/// `geometry_msgs/Twist`, on a topic of its own: on the command's `/cmd_vel` it would
+/// be refused, as the node's own command.
+#[test]
+fn a_twist_from_ros2_drives_the_force_and_goes_stale() {
+    twist_in_drives_the_force_and_goes_stale(
+        "ros2-twist",
+        "twist",
+        "/teleop/cmd_vel",
+        "twist_type = \"twist\"\ncmd_vel_topic = \"/teleop/cmd_vel\"",
+    );
+}
+
+/// `geometry_msgs/TwistStamped` on `/cmd_vel` (nav2's since Jazzy), beside the command
+/// out's `Twist` there: another type, another key.
+#[test]
+fn a_twist_stamped_from_ros2_drives_the_force_and_goes_stale() {
+    twist_in_drives_the_force_and_goes_stale(
+        "ros2-twist-stamped",
+        "twist_stamped",
+        "/cmd_vel",
+        "twist_type = \"twist_stamped\"",
+    );
+}
+
+/// The twist of `nav_msgs/Odometry` on `/odom`: the defaults, with nothing set.
+#[test]
+fn odometry_from_ros2_drives_the_force_and_goes_stale() {
+    twist_in_drives_the_force_and_goes_stale("ros2-odom", "odometry", "/odom", "");
+}
+
 /// Command out: the operator's `<prefix>/command` goes out as `Twist` on
-/// `ros2.command_topic` while it is fresh; when it stops, one zero twist, then nothing.
+/// `ros2.command_topic` while it is fresh, each sample as it comes rather than at
+/// `ros2.force_rate` (set to 2 Hz here); when it stops, one zero twist, then nothing.
 #[test]
 fn the_operators_command_goes_out_while_fresh_then_one_zero() {
     let rig = Ros2Rig::start(
         "ros2-cmd",
         "ipc",
-        "command_topic = \"/base/cmd_vel\"",
+        "command_topic = \"/base/cmd_vel\"\nforce_rate = 2.0",
         wall_frame,
     );
     let _twist = TwistSource::start(&rig.scene.prefix, &rig.scene.domain, 0.0, 0.0, 0.0);
     let sub = Peer::start(&["command", &rig.port.to_string(), "/base/cmd_vel"]);
+    // About 100 commands a second (support::remote::CommandSource), with notifications.
     let command = support::remote::CommandSource::start(&rig.scene.prefix, &rig.scene.domain, 0.2);
-    // Let some commands through, then stop the handle: the command goes stale.
+    // Let commands through for a while, then stop the handle: the command goes stale.
     let moving = |v: &serde_json::Value| (v["vx"].as_f64().unwrap() - 0.2).abs() < 1e-9;
     let first = sub.next_line(PATIENCE).expect("a command on /base/cmd_vel");
+    std::thread::sleep(Duration::from_millis(1500));
     drop(command);
     let mut got = vec![first];
     got.extend(sub.rest());
@@ -323,21 +356,42 @@ fn the_operators_command_goes_out_while_fresh_then_one_zero() {
         .unwrap_or_else(|| panic!("no zero twist once stale: {got:?}"));
     assert!(got[..zero].iter().all(moving), "{got:?}");
     assert_eq!(zero, got.len() - 1, "nothing after the zero twist: {got:?}");
+    // A rate-configuration check, not a timing claim: tied to force_rate, a second
+    // would carry about 2; forwarded as they come, tens (wide, for a loaded machine).
+    let t0 = got[0]["t"].as_f64().unwrap();
+    let in_a_second = got[..zero]
+        .iter()
+        .filter(|v| v["t"].as_f64().unwrap() < t0 + 1.0)
+        .count();
+    assert!(
+        (20..=200).contains(&in_a_second),
+        "{in_a_second} commands in the first second: {got:?}"
+    );
 }
 
-/// Discovery: the SDK's graph query lists the node and its topics with their types,
-/// hashes and QoS.
-#[test]
-fn the_sdk_sees_the_node_and_its_topics() {
-    let rig = Ros2Rig::start("ros2-graph", "ros2", "", wall_frame);
-    let out = peer_output(&["graph", &rig.port.to_string()], "");
+/// Discovery: the SDK's graph query of `domain` lists the node, in `namespace` (`""`:
+/// the root), and its topics with their types, hashes and QoS; relative topic names
+/// are under the namespace.
+fn the_graph_lists_the_node(tag: &str, domain: u32, namespace: &str) {
+    let rig = Ros2Rig::start(
+        tag,
+        "ros2",
+        &format!("domain_id = {domain}\nnamespace = \"{namespace}\""),
+        wall_frame,
+    );
+    let out = peer_output(&["graph", &rig.port.to_string(), &domain.to_string()], "");
     let graph: serde_json::Value =
         serde_json::from_str(out.lines().nth(1).unwrap_or("{}")).unwrap();
     let nodes = graph["nodes"].as_array().unwrap();
+    let mangled = if namespace.is_empty() {
+        "%".to_owned()
+    } else {
+        namespace.replace('/', "%")
+    };
     assert!(
-        nodes
-            .iter()
-            .any(|n| n["name"] == "hapticd" && n["namespace"] == "%" && n["domain"] == "0"),
+        nodes.iter().any(|n| n["name"] == "hapticd"
+            && n["namespace"] == mangled.as_str()
+            && n["domain"].as_str() == Some(&*domain.to_string())),
         "{graph}"
     );
     let topics = &graph["topics"];
@@ -363,22 +417,23 @@ fn the_sdk_sees_the_node_and_its_topics() {
     for id in 1..=12 {
         check(&format!("/sonar_{id}"), Range::TYPE, Range::HASH, d, true);
     }
+    let ns = namespace;
     check(
-        "/hapticd/force",
+        &format!("{ns}/hapticd/force"),
         WrenchStamped::TYPE,
         WrenchStamped::HASH,
         d,
         true,
     );
     check(
-        "/hapticd/obstacles",
+        &format!("{ns}/hapticd/obstacles"),
         PointCloud2::TYPE,
         PointCloud2::HASH,
         d,
         true,
     );
     check(
-        "/hapticd/map",
+        &format!("{ns}/hapticd/map"),
         OccupancyGrid::TYPE,
         OccupancyGrid::HASH,
         d,
@@ -391,9 +446,27 @@ fn the_sdk_sees_the_node_and_its_topics() {
         ":1:,1:,:,:,,",
         true,
     );
-    // The command out and the twist in share /cmd_vel by default.
+    // The command out on /cmd_vel; the twist in, by default, the base's odometry.
     check("/cmd_vel", Twist::TYPE, Twist::HASH, d, true);
-    check("/cmd_vel", Twist::TYPE, Twist::HASH, d, false);
+    check("/odom", Odometry::TYPE, Odometry::HASH, d, false);
+    assert!(
+        topics["/cmd_vel"]["subscribers"]
+            .as_array()
+            .is_none_or(|l| l.iter().all(|e| e["node"] != "hapticd")),
+        "the node does not read its own command: {}",
+        topics["/cmd_vel"]
+    );
+}
+
+#[test]
+fn the_sdk_sees_the_node_and_its_topics() {
+    the_graph_lists_the_node("ros2-graph", 0, "");
+}
+
+/// The same in domain 7, in the namespace `/lab`.
+#[test]
+fn the_sdk_sees_the_node_in_its_domain_and_namespace() {
+    the_graph_lists_the_node("ros2-graph-ns", 7, "/lab");
 }
 
 /// TF: a subscriber that comes after the frames were published still gets them, as

@@ -12,11 +12,16 @@ fetch them with git at run time; the tests ship them).
                                    print {type: hex} of rosbags' own encodings
     peer.py range PORT N           subscribe to /sonar_1../sonar_12 and print the first N
                                    Range messages, one JSON object a line
-    peer.py twist PORT VX WZ       publish Twist(VX, WZ) on /cmd_vel at 20 Hz until stdin closes
+    peer.py twist PORT VX WZ [TYPE TOPIC]
+                                   publish a twist of (VX, WZ) at 20 Hz until stdin closes, as
+                                   TYPE (twist: geometry_msgs/Twist, the default; twist_stamped:
+                                   geometry_msgs/TwistStamped; odometry: the twist of
+                                   nav_msgs/Odometry) on TOPIC (default /cmd_vel)
     peer.py command PORT TOPIC     subscribe to Twist on TOPIC and print each as it comes, as
-                                   {"vx", "vy", "wz"}, until 1 s after a zero twist that
-                                   follows a moving one
-    peer.py graph PORT             print the ROS graph as JSON: nodes and topic endpoints
+                                   {"vx", "vy", "wz", "t"} (t: the peer's monotonic s), until
+                                   1 s after a zero twist that follows a moving one
+    peer.py graph PORT [DOMAIN]    print the ROS graph of DOMAIN (default 0) as JSON: nodes
+                                   and topic endpoints
     peer.py tf_static PORT         subscribe late to /tf_static as rmw_zenoh does (a zenoh-ext
                                    AdvancedSubscriber with history) and print the transforms
 Each prints "ready" on its own line once it is connected and declared.
@@ -212,18 +217,50 @@ def range_(port, n):
         s.close()
 
 
-def twist(port, vx, wz):
+TWIST_TYPES = {
+    "twist": "geometry_msgs/msg/Twist",
+    "twist_stamped": "geometry_msgs/msg/TwistStamped",
+    "odometry": "nav_msgs/msg/Odometry",
+}
+
+
+def twist(port, vx, wz, kind="twist", topic="/cmd_vel"):
     registry()
     from zenoh_ros2_sdk import ROS2Publisher
 
-    pub = ROS2Publisher(topic="/cmd_vel", msg_type="geometry_msgs/msg/Twist", router_port=port,
+    pub = ROS2Publisher(topic=topic, msg_type=TWIST_TYPES[kind], router_port=port,
                         node_name="twist_test")
     stop = threading.Event()
     threading.Thread(target=lambda: (wait_stdin(), stop.set()), daemon=True).start()
     say("ready")
-    V3 = pub.session_mgr.store.types["geometry_msgs/msg/Vector3"]
+    t = pub.session_mgr.store.types
+    V3 = t["geometry_msgs/msg/Vector3"]
+
+    def fields():
+        tw = t["geometry_msgs/msg/Twist"](linear=V3(x=vx, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=wz))
+        if kind == "twist":
+            return {"linear": tw.linear, "angular": tw.angular}
+        now = time.time_ns()
+        Time = t["builtin_interfaces/msg/Time"]
+        header = t["std_msgs/msg/Header"](
+            stamp=Time(sec=now // 10**9, nanosec=now % 10**9),
+            frame_id="odom" if kind == "odometry" else "base_link")
+        if kind == "twist_stamped":
+            return {"header": header, "twist": tw}
+        np = __import__("numpy")
+        return {
+            "header": header, "child_frame_id": "base_link",
+            "pose": t["geometry_msgs/msg/PoseWithCovariance"](
+                pose=t["geometry_msgs/msg/Pose"](
+                    position=t["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                    orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+                covariance=np.zeros(36, dtype=np.float64)),
+            "twist": t["geometry_msgs/msg/TwistWithCovariance"](
+                twist=tw, covariance=np.zeros(36, dtype=np.float64)),
+        }
+
     while not stop.wait(0.05):
-        pub.publish(linear=V3(x=vx, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=wz))
+        pub.publish(**fields())
     pub.close()
 
 
@@ -237,7 +274,7 @@ def command(port, topic):
 
     def on(m):
         with lock:
-            got.append({"vx": m.linear.x, "vy": m.linear.y, "wz": m.angular.z})
+            got.append({"vx": m.linear.x, "vy": m.linear.y, "wz": m.angular.z, "t": time.monotonic()})
             say(got[-1])
             moving = any(g["vx"] != 0.0 for g in got)
             if moving and m.linear.x == 0.0 and m.linear.y == 0.0 and m.angular.z == 0.0:
@@ -252,7 +289,7 @@ def command(port, topic):
     sub.close()
 
 
-def graph(port):
+def graph(port, domain=0):
     registry()
     from zenoh_ros2_sdk.discovery import get_topic_info, get_topic_names_and_types
     from zenoh_ros2_sdk.session import ZenohSession
@@ -260,14 +297,14 @@ def graph(port):
     session = ZenohSession.get_instance("127.0.0.1", port)
     say("ready")
     nodes = []
-    for reply in session.liveliness.get("@ros2_lv/*/*/*/*/NN/**", timeout=2.0):
+    for reply in session.liveliness.get(f"@ros2_lv/{domain}/*/*/*/NN/**", timeout=2.0):
         if reply.ok is not None:
             parts = str(reply.ok.key_expr).split("/")
             nodes.append({"domain": parts[1], "zid": parts[2], "namespace": parts[7], "name": parts[8]})
-    topics = get_topic_names_and_types(router_port=port, timeout=2.0)
+    topics = get_topic_names_and_types(domain_id=domain, router_port=port, timeout=2.0)
     infos = {}
     for name, _types in topics:
-        info = get_topic_info(name, router_port=port, timeout=2.0, verbose=True)
+        info = get_topic_info(name, domain_id=domain, router_port=port, timeout=2.0, verbose=True)
         if info is None:
             continue
         infos[name] = {
@@ -339,11 +376,11 @@ def main():
     elif cmd == "range":
         range_(int(args[0]), int(args[1]))
     elif cmd == "twist":
-        twist(int(args[0]), float(args[1]), float(args[2]))
+        twist(int(args[0]), float(args[1]), float(args[2]), *args[3:5])
     elif cmd == "command":
         command(int(args[0]), args[1])
     elif cmd == "graph":
-        graph(int(args[0]))
+        graph(int(args[0]), int(args[1]) if len(args) > 1 else 0)
     elif cmd == "tf_static":
         tf_static(int(args[0]))
     else:

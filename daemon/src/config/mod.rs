@@ -177,6 +177,23 @@ impl Config {
                 "\"ros2\" needs ros2.enabled = true: the twist comes over the [ros2] session",
             );
         }
+        if self.ros2.enabled
+            && self
+                .ros2
+                .hears_own_command(self.source.twist == TwistSource::Ros2)
+        {
+            v.error(
+                "ros2.command_topic",
+                format!(
+                    "{:?} is ros2.cmd_vel_topic too, both geometry_msgs/Twist: with source.twist = \"ros2\" \
+                     and ros2.twist_type = \"twist\" the node would hear its own command as the \
+                     platform's twist. Read the base's measured twist instead (twist_type = \"odometry\", \
+                     odom_topic), or give ros2.command_topic or ros2.cmd_vel_topic another topic, or \
+                     switch the command out off (command_topic = \"\")",
+                    self.ros2.command_topic
+                ),
+            );
+        }
         v.into_errors()
     }
 

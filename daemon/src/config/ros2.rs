@@ -15,7 +15,10 @@ pub enum ZenohMode {
 }
 
 /// `ros2.twist_type`: which message the ROS 2 twist comes as (`source.twist = "ros2"`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// The default is the base controller's measured odometry: a lab's base takes
+/// `/cmd_vel` and publishes `/odom`, and `/cmd_vel` is where hapticd's own command
+/// goes out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TwistType {
     /// `geometry_msgs/msg/Twist` on `cmd_vel_topic`.
@@ -23,6 +26,7 @@ pub enum TwistType {
     /// `geometry_msgs/msg/TwistStamped` on `twist_stamped_topic` (nav2's since Jazzy).
     TwistStamped,
     /// The twist of `nav_msgs/msg/Odometry` on `odom_topic`: measured, not commanded.
+    #[default]
     Odometry,
 }
 
@@ -170,7 +174,7 @@ impl Default for Ros2Config {
             domain_id: 0,
             namespace: String::new(),
             node_name: "hapticd".into(),
-            twist_type: TwistType::Twist,
+            twist_type: TwistType::default(),
             force_rate: 50.0,
             cmd_vel_topic: "/cmd_vel".into(),
             twist_stamped_topic: "/cmd_vel".into(),
@@ -223,6 +227,25 @@ pub fn name_problem(name: &str, topic: bool) -> Option<String> {
 }
 
 impl Ros2Config {
+    /// `topic` as the node resolves it: absolute as it is, relative under the namespace.
+    fn resolved(&self, topic: &str) -> String {
+        if topic.starts_with('/') {
+            topic.to_owned()
+        } else {
+            format!("{}/{topic}", self.namespace.trim_end_matches('/'))
+        }
+    }
+
+    /// Whether the twist in would be the node's own command out: the two are the same
+    /// `geometry_msgs/Twist` topic, with the command on (`command_topic` not empty)
+    /// and the twist read from ROS 2 as `twist_type = "twist"`.
+    pub fn hears_own_command(&self, twist_from_ros2: bool) -> bool {
+        twist_from_ros2
+            && self.twist_type == TwistType::Twist
+            && !self.command_topic.is_empty()
+            && self.resolved(&self.command_topic) == self.resolved(&self.cmd_vel_topic)
+    }
+
     pub(super) fn validate(&self, v: &mut Validator, key: &str) {
         if self.mode == ZenohMode::Client && self.connect.is_empty() {
             v.error(
@@ -401,6 +424,45 @@ mod tests {
         assert!(
             errors("[ros2.qos.sonar]\nreliability = \"maybe\"\n")
                 .contains(&"ros2.qos.sonar.reliability".into())
+        );
+    }
+
+    /// Issue 13's feedback loop: the command out and the twist in on one Twist topic.
+    #[test]
+    fn the_command_out_is_never_the_twist_in() {
+        let on = "[source]\ntwist = \"ros2\"\n[ros2]\nenabled = true\n";
+        // The defaults read the measured twist on /odom and command /cmd_vel.
+        assert!(errors(on).is_empty());
+        let twist = format!("{on}twist_type = \"twist\"\n");
+        match Config::from_toml_str(&twist) {
+            Ok(_) => panic!("a twist in on the command's own topic passes"),
+            Err(e) => {
+                assert_eq!(e.0.len(), 1, "{e}");
+                assert_eq!(e.0[0].key, "ros2.command_topic");
+                assert!(e.0[0].reason.contains("ros2.cmd_vel_topic"), "{e}");
+            }
+        }
+        // A relative name is the absolute one under the namespace.
+        assert_eq!(
+            errors(&format!(
+                "{twist}namespace = \"/r1\"\ncmd_vel_topic = \"cmd_vel\"\ncommand_topic = \"/r1/cmd_vel\"\n"
+            )),
+            ["ros2.command_topic"]
+        );
+        for fix in [
+            "cmd_vel_topic = \"/teleop/cmd_vel\"",
+            "command_topic = \"/base/cmd_vel\"",
+            "command_topic = \"\"",
+            "namespace = \"/r1\"\ncommand_topic = \"cmd_vel\"",
+        ] {
+            assert!(errors(&format!("{twist}{fix}\n")).is_empty(), "{fix}");
+        }
+        // Another type on the same name is another rmw_zenoh key: no loop.
+        assert!(errors(&format!("{on}twist_type = \"twist_stamped\"\n")).is_empty());
+        // Nor when the twist does not come from ROS 2.
+        assert!(
+            errors("[source]\ntwist = \"ipc\"\n[ros2]\nenabled = true\ntwist_type = \"twist\"\n")
+                .is_empty()
         );
     }
 

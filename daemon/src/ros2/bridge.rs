@@ -7,8 +7,10 @@
 //!   (nothing is added to the 1 kHz tick);
 //! - the obstacles as `PointCloud2` and the evidence map as `OccupancyGrid`, each new
 //!   one read off `<prefix>/obstacles` and `<prefix>/map`;
-//! - the operator's command (`<prefix>/command`) as `Twist` while it is fresh, and one
-//!   zero twist when it goes stale, so the base stops rather than coasting;
+//! - the operator's command (`<prefix>/command`) as `Twist`, each new one as it comes
+//!   (woken by the command's event service, at the operator's `command_hz`, not at
+//!   `force_rate`), while it is fresh and within `source.twist_limit`, and one zero
+//!   twist when it goes stale, so the base stops rather than coasting;
 //! - the sonar frames on `/tf_static`, once, transient local.
 //!
 //! In, with `source.twist = "ros2"`: the twist of `ros2.twist_type` is handed on to
@@ -25,8 +27,10 @@ use super::msgs::{
     WrenchStamped,
 };
 use super::node::{Node, Publisher, Ros2Error, Subscription};
+use crate::collision::Twist as PlanarTwist;
 use crate::config::{Config, TwistSource, TwistType};
-use crate::ipc::{Ipc, receive_newest};
+use crate::ingest::twist::TwistLimits;
+use crate::ipc::{Ipc, IpcError, Sub, TwistOut, receive_newest};
 use crate::run::start_gate::Ready;
 use crate::telemetry::Counters;
 use crate::time::monotonic_ns;
@@ -41,6 +45,9 @@ use std::time::Duration;
 const RETRY: Duration = Duration::from_secs(1);
 /// Longest sleep, so a shutdown is noticed.
 const IDLE: Duration = Duration::from_millis(100);
+/// Longest wait of the command forwarder for a notification before it looks anyway
+/// (a publisher that does not notify is found within it).
+const COMMAND_FALLBACK: Duration = Duration::from_millis(10);
 
 /// Everything the thread needs, moved into it.
 pub struct Ros2Thread {
@@ -54,6 +61,13 @@ pub struct Ros2Thread {
     pub shutdown: Arc<AtomicBool>,
     /// Signalled once the iceoryx2 ports are open.
     pub ready: Ready,
+}
+
+/// The iceoryx2 services read at `ros2.force_rate`.
+struct Inputs {
+    forces: Sub<ipc_types::force::ForceSample>,
+    obstacles: Sub<ipc_types::obstacles::ObstacleSet>,
+    maps: Sub<ipc_types::map::MapSample>,
 }
 
 /// The publishers of the node; a topic whose name is empty has none.
@@ -141,6 +155,31 @@ fn subscribe_twist(
     }
 }
 
+/// Hands each new `<prefix>/command` sample to `to` as it comes, woken by the event
+/// service beside it; until `stop` or `shutdown`. Its own iceoryx2 node, as the ports
+/// stay on the thread that opened them.
+fn forward_commands(
+    config: &Config,
+    to: &Sender<TwistSample>,
+    stop: &AtomicBool,
+    shutdown: &AtomicBool,
+) -> Result<(), IpcError> {
+    let ipc = Ipc::open(
+        &config.ipc.prefix,
+        &config.ipc.domain,
+        "hapticd-ros2-command",
+    )?;
+    let input = ipc.command_in()?;
+    while !stop.load(Ordering::Relaxed) && !shutdown.load(Ordering::Relaxed) {
+        if let (Some(c), _) = input.wait(COMMAND_FALLBACK)?
+            && let Err(crossbeam_channel::TrySendError::Disconnected(_)) = to.try_send(c)
+        {
+            break;
+        }
+    }
+    Ok(())
+}
+
 impl Ros2Thread {
     fn publish<M: Message>(&self, p: &mut Publisher<M>, m: &M) {
         if let Err(e) = p.publish(m) {
@@ -184,10 +223,11 @@ impl Ros2Thread {
     pub fn run(mut self) -> Result<(), Ros2Error> {
         let c = &self.config;
         let ipc = Ipc::open(&c.ipc.prefix, &c.ipc.domain, "hapticd-ros2")?;
-        let forces = ipc.force_subscriber()?;
-        let obstacles = ipc.obstacles_subscriber()?;
-        let maps = ipc.map_subscriber()?;
-        let commands = ipc.command_subscriber()?;
+        let inputs = Inputs {
+            forces: ipc.force_subscriber()?,
+            obstacles: ipc.obstacles_subscriber()?,
+            maps: ipc.map_subscriber()?,
+        };
         let twist_out = if c.source.twist == TwistSource::Ros2 {
             Some(ipc.twist_out()?)
         } else {
@@ -204,18 +244,55 @@ impl Ros2Thread {
             Some(_) => Some(subscribe_twist(&mut node, &config, twist_tx)?),
             None => None,
         };
-        let r = &config.ros2;
         if let Some(p) = &mut out.tf_static {
-            let tf = convert::sonar_transforms(&config, &r.base_frame, Time::now());
+            let tf = convert::sonar_transforms(&config, &config.ros2.base_frame, Time::now());
             self.publish(p, &tf);
         }
-        let model = RangeModel::from_config(&config);
+        let (command_tx, command_rx) = crossbeam_channel::bounded(16);
+        let stop = AtomicBool::new(false);
+        std::thread::scope(|scope| {
+            let forwarder = out.command.is_some().then(|| {
+                let (config, tx, stop, shutdown) = (&config, &command_tx, &stop, &*self.shutdown);
+                scope.spawn(move || forward_commands(config, tx, stop, shutdown))
+            });
+            self.serve(
+                &config,
+                &mut out,
+                &inputs,
+                twist_out.as_ref(),
+                &twist_rx,
+                &command_rx,
+            );
+            stop.store(true, Ordering::Relaxed);
+            match forwarder.map(|f| f.join()) {
+                Some(Ok(Err(e))) => Err(e.into()),
+                _ => Ok(()),
+            }
+        })
+    }
+
+    /// The loop, until shutdown or until the perception thread is gone: each frame's
+    /// ranges, each twist in and each command out as they come; the force, obstacles
+    /// and map at `ros2.force_rate`.
+    fn serve(
+        &self,
+        config: &Config,
+        out: &mut Outputs,
+        inputs: &Inputs,
+        twist_out: Option<&TwistOut>,
+        twist_rx: &Receiver<TwistSample>,
+        command_rx: &Receiver<TwistSample>,
+    ) {
+        let r = &config.ros2;
+        let model = RangeModel::from_config(config);
+        let limits = TwistLimits::from_config(config);
         let force_every_ns = (1e9 / r.force_rate) as u64;
         let stale_ns = (config.perception.stale_after * 1e9) as u64;
         let mut next_force_ns = monotonic_ns();
         let (mut obstacles_seq, mut map_seq) = (0u64, 0u64);
-        let mut command_fresh = false;
-        let mut last_command: Option<TwistSample> = None;
+        // The stamp of the last command sent while it was fresh; None once the zero
+        // twist that follows it is out.
+        let mut forwarded_ns: Option<u64> = None;
         while !self.shutdown.load(Ordering::Relaxed) {
             let now = monotonic_ns();
             let wait = Duration::from_nanos(next_force_ns.saturating_sub(now)).min(IDLE);
@@ -232,54 +309,56 @@ impl Ros2Thread {
                     Err(_) => break,
                 },
                 recv(twist_rx) -> t => {
-                    if let (Ok(t), Some(o)) = (t, &twist_out)
+                    if let (Ok(t), Some(o)) = (t, twist_out)
                         && o.send(t).is_err()
                     {
                         Counters::bump(&self.counters.publish_failures);
                     }
                 },
+                recv(command_rx) -> c => {
+                    // A refused command (not finite, beyond source.twist_limit) is not
+                    // passed to the base: the last sane one goes stale instead.
+                    if let (Ok(c), Some(p)) = (c, &mut out.command)
+                        && monotonic_ns().saturating_sub(c.stamp_ns) <= stale_ns
+                        && limits.check(&PlanarTwist::new(c.vx_mps, c.vy_mps, c.wz_radps)).is_ok()
+                    {
+                        forwarded_ns = Some(c.stamp_ns);
+                        self.publish(p, &convert::command_twist(&c));
+                    }
+                },
                 default(wait) => {}
             }
             let now = monotonic_ns();
+            if let (Some(p), Some(at)) = (&mut out.command, forwarded_ns)
+                && now.saturating_sub(at) > stale_ns
+            {
+                forwarded_ns = None;
+                self.publish(p, &Twist::default());
+            }
             if now < next_force_ns {
                 continue;
             }
             next_force_ns = next_force_ns.saturating_add(force_every_ns).max(now);
             let stamp = Time::now();
             if let Some(p) = &mut out.force
-                && let Ok(Some(f)) = receive_newest(&forces)
+                && let Ok(Some(f)) = receive_newest(&inputs.forces)
             {
                 self.publish(p, &convert::wrench(&f, &r.base_frame, stamp));
             }
             if let Some(p) = &mut out.points
-                && let Ok(Some(set)) = receive_newest(&obstacles)
+                && let Ok(Some(set)) = receive_newest(&inputs.obstacles)
                 && set.seq != obstacles_seq
             {
                 obstacles_seq = set.seq;
                 self.publish(p, &convert::obstacle_cloud(&set, &r.base_frame, stamp));
             }
             if let Some(p) = &mut out.map
-                && let Ok(Some(m)) = receive_newest(&maps)
+                && let Ok(Some(m)) = receive_newest(&inputs.maps)
                 && m.seq != map_seq
             {
                 map_seq = m.seq;
                 self.publish(p, &convert::occupancy_grid(&m, &r.odom_frame, stamp));
             }
-            if let Some(p) = &mut out.command {
-                if let Ok(Some(cmd)) = receive_newest(&commands) {
-                    last_command = Some(cmd);
-                    if now.saturating_sub(cmd.stamp_ns) <= stale_ns {
-                        command_fresh = true;
-                        self.publish(p, &convert::command_twist(&cmd));
-                    }
-                }
-                let stale = last_command.is_none_or(|c| now.saturating_sub(c.stamp_ns) > stale_ns);
-                if command_fresh && stale {
-                    command_fresh = false;
-                    self.publish(p, &Twist::default());
-                }
-            }
         }
-        Ok(())
     }
 }
