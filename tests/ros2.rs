@@ -23,7 +23,7 @@ use std::time::Duration;
 use support::daemon::{Daemon, Feeder, PATIENCE, Pty, Scene, TwistSource, flags_of, pushing};
 
 const HOW: &str = "make it with: python3 -m venv .venv && .venv/bin/pip install -q \
-                   eclipse-zenoh==1.10.2 zenoh-ros2-sdk==0.1.8 rosbags==0.11.9 \
+                   eclipse-zenoh==1.10.2 zenoh-ros2-sdk==0.1.8 rosbags==0.11.9 xxhash==4.1.0 \
                    (or point HAPTICD_PYTHON at a python that has them)";
 
 fn repo() -> PathBuf {
@@ -156,19 +156,21 @@ fn free_port() -> u16 {
 }
 
 /// The router, then the daemon on a pseudo-terminal fed with `frame`s at 20 Hz, with
-/// `[ros2]` pointed at the router and `extra` TOML added.
+/// `[ros2]` pointed at the router and `extra` TOML added. Fields drop in order: the
+/// daemon first, the router last.
 struct Ros2Rig {
     _daemon: Daemon,
     _feeder: Feeder,
     _pty: Pty,
     port: u16,
     scene: Scene,
+    watch: Option<Peer>,
     _router: Peer,
 }
 
 impl Ros2Rig {
     fn start(tag: &str, twist: &str, extra: &str, frame: fn(u16) -> Vec<u8>) -> Self {
-        Self::start_routed(&python(), tag, twist, extra, frame)
+        Self::launch(&python(), tag, twist, extra, frame, None)
     }
 
     /// As [`Self::start`], with the router run by `router_python`.
@@ -179,8 +181,33 @@ impl Ros2Rig {
         extra: &str,
         frame: fn(u16) -> Vec<u8>,
     ) -> Self {
+        Self::launch(router_python, tag, twist, extra, frame, None)
+    }
+
+    /// As [`Self::start`], with `peer.py attachments` on every data key of `domain`
+    /// from before the daemon starts, so it sees each publisher's first sample.
+    fn start_watched(
+        tag: &str,
+        twist: &str,
+        extra: &str,
+        frame: fn(u16) -> Vec<u8>,
+        domain: u32,
+    ) -> Self {
+        Self::launch(&python(), tag, twist, extra, frame, Some(domain))
+    }
+
+    fn launch(
+        router_python: &std::path::Path,
+        tag: &str,
+        twist: &str,
+        extra: &str,
+        frame: fn(u16) -> Vec<u8>,
+        watch_domain: Option<u32>,
+    ) -> Self {
         let port = free_port();
         let router = Peer::start_with(router_python, &["router", &port.to_string()]);
+        let watch =
+            watch_domain.map(|d| Peer::start(&["attachments", &port.to_string(), &d.to_string()]));
         let scene = Scene::new(tag);
         let pty = Pty::open();
         let config = scene.config(
@@ -203,8 +230,143 @@ impl Ros2Rig {
             _pty: pty,
             port,
             scene,
+            watch,
             _router: router,
         }
+    }
+
+    /// What `peer.py attachments` recorded until now: it stops, and prints the graph's
+    /// publishers last.
+    fn watched(&mut self) -> Recorded {
+        let peer = self.watch.take().expect("a rig started watched");
+        Recorded::of(peer.rest())
+    }
+}
+
+/// One sample's attachment as rmw_zenoh 1.x lays it out (zenoh-ext's serializer,
+/// `attachment_helpers.cpp`): the sequence number and the source time as `i64` LE, the
+/// GID's length as one LEB128 byte, the GID. Read here byte by byte, not with
+/// `hapticd::ros2::attachment`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Att {
+    seq: i64,
+    source_ns: i64,
+    gid: String,
+}
+
+fn attachment_of(sample: &serde_json::Value) -> Att {
+    let hexed = sample["attachment"].as_str().unwrap_or_else(|| {
+        panic!("a sample without an attachment, which rmw_zenoh drops: {sample}")
+    });
+    let b = unhex(hexed);
+    assert_eq!(b.len(), 33, "33 bytes: {sample}");
+    assert_eq!(b[16], 0x10, "the GID's length, 16 as LEB128: {sample}");
+    let i64_at = |at: usize| i64::from_le_bytes(b[at..at + 8].try_into().unwrap());
+    Att {
+        seq: i64_at(0),
+        source_ns: i64_at(8),
+        gid: hex(&b[17..]),
+    }
+}
+
+/// A publisher in the graph, as `peer.py` reports it, its GID computed in Python.
+struct GraphPublisher {
+    token: String,
+    node: String,
+    data_key: String,
+    gid: String,
+}
+
+/// The samples `peer.py attachments` (or `tf_static`) printed, and the publishers.
+struct Recorded {
+    samples: Vec<serde_json::Value>,
+    publishers: Vec<GraphPublisher>,
+}
+
+impl Recorded {
+    fn of(mut lines: Vec<serde_json::Value>) -> Self {
+        let last = lines.pop().unwrap_or_default();
+        let publishers = last["publishers"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no publishers line last: {last}"))
+            .iter()
+            .map(|p| GraphPublisher {
+                token: p["token"].as_str().unwrap().to_owned(),
+                node: p["node"].as_str().unwrap().to_owned(),
+                data_key: p["data_key"].as_str().unwrap().to_owned(),
+                gid: p["gid"].as_str().unwrap().to_owned(),
+            })
+            .collect();
+        Self {
+            samples: lines,
+            publishers,
+        }
+    }
+
+    /// The one publisher of `node` whose samples go to `data_key`.
+    fn publisher(&self, node: &str, data_key: &str) -> &GraphPublisher {
+        let mut of = self
+            .publishers
+            .iter()
+            .filter(|p| p.node == node && p.data_key == data_key);
+        let p = of
+            .next()
+            .unwrap_or_else(|| panic!("no publisher of {node} on {data_key} in the graph"));
+        assert!(
+            of.next().is_none(),
+            "two publishers of {node} on {data_key}"
+        );
+        p
+    }
+
+    /// Checks every sample on a key that `node` publishes against rmw_zenoh's rules:
+    /// 33 bytes; the sequence number 1, 2, 3, … per publisher; a source time near
+    /// when the peer got it; the GID the XXH3-128 of the publisher's liveliness key,
+    /// as computed in Python (and by `hapticd::ros2::attachment::gid` alike). Returns
+    /// each data key with its samples' count.
+    fn check(&self, node: &str) -> std::collections::BTreeMap<String, usize> {
+        let mut seen: std::collections::BTreeMap<String, (usize, i64)> = Default::default();
+        for s in &self.samples {
+            let key = s["key"].as_str().unwrap_or_else(|| panic!("{s}"));
+            if !self
+                .publishers
+                .iter()
+                .any(|p| p.node == node && p.data_key == key)
+            {
+                continue;
+            }
+            let p = self.publisher(node, key);
+            let a = attachment_of(s);
+            let (n, last_ns) = seen.entry(key.to_owned()).or_insert((0, 0));
+            *n += 1;
+            assert_eq!(a.seq, *n as i64, "{key}: sample {n} of this publisher: {s}");
+            assert_eq!(a.gid, p.gid, "{key}: the GID of {}", p.token);
+            // ns since the epoch, within a minute of the peer's clock (the same
+            // machine's): plausible, not a timing claim.
+            let received = s["received_ns"].as_i64().unwrap();
+            assert!(
+                (a.source_ns - received).abs() < 60_000_000_000,
+                "{key}: source time {} against {received} received: {s}",
+                a.source_ns
+            );
+            assert!(a.source_ns >= *last_ns, "{key}: time went back: {s}");
+            *last_ns = a.source_ns;
+        }
+        let mut gids: Vec<&str> = Vec::new();
+        for p in self.publishers.iter().filter(|p| p.node == node) {
+            assert_eq!(
+                hex(&hapticd::ros2::attachment::gid(&p.token)),
+                p.gid,
+                "ours and xxhash's XXH3-128 of {}",
+                p.token
+            );
+            gids.push(&p.gid);
+        }
+        let n = gids.len();
+        gids.sort_unstable();
+        gids.dedup();
+        assert_eq!(gids.len(), n, "every publisher its own GID");
+        seen.into_iter().map(|(k, (n, _))| (k, n)).collect()
     }
 }
 
@@ -241,7 +403,7 @@ fn wall_frame(seq: u16) -> Vec<u8> {
 /// frames, with the message's conventions for the too-close, invalid and empty ones.
 #[test]
 fn the_sdk_receives_each_sonars_range() {
-    let rig = Ros2Rig::start("ros2-range", "ipc", "", scenario_frame);
+    let mut rig = Ros2Rig::start_watched("ros2-range", "ipc", "", scenario_frame, 0);
     let _twist = TwistSource::start(&rig.scene.prefix, &rig.scene.domain, 0.0, 0.0, 0.0);
     let sub = Peer::start(&["range", &rig.port.to_string(), "120"]);
     let got = sub.rest();
@@ -282,6 +444,24 @@ fn the_sdk_receives_each_sonars_range() {
         seen[1..].iter().all(|&s| s),
         "every sonar published: {seen:?}"
     );
+    // The attachments of what the SDK decoded, and of /tf_static, as a plain zenoh
+    // subscriber there from the start got them.
+    let counts = rig.watched().check("hapticd");
+    let range_key = |id: u8| {
+        format!(
+            "0/sonar_{id}/sensor_msgs::msg::dds_::Range_/{}",
+            Range::HASH
+        )
+    };
+    for id in 1..=12u8 {
+        let n = counts.get(&range_key(id)).copied().unwrap_or(0);
+        assert!(n >= 10, "/sonar_{id}: {n} samples; {counts:?}");
+    }
+    let tf_key = format!(
+        "0/tf_static/tf2_msgs::msg::dds_::TFMessage_/{}",
+        TfMessage::HASH
+    );
+    assert_eq!(counts.get(&tf_key), Some(&1), "{counts:?}");
 }
 
 /// Twist in: the SDK publishes the twist as `kind` (`peer.py twist`'s TYPE) on
@@ -367,6 +547,113 @@ fn the_operators_command_goes_out_while_fresh_then_one_zero() {
         (20..=200).contains(&in_a_second),
         "{in_a_second} commands in the first second: {got:?}"
     );
+}
+
+/// Output: the SDK subscribes to the force (`WrenchStamped` on `hapticd/force`), the
+/// obstacles (`PointCloud2`) and the map (`OccupancyGrid`), with an iceoryx2 twist
+/// towards a wall. The force comes at about `ros2.force_rate` and says what
+/// `<prefix>/force` says; the cloud and the grid are laid out as declared and as
+/// `[perception.map]` is set.
+#[test]
+fn the_sdk_receives_the_force_the_obstacles_and_the_map() {
+    let rig = Ros2Rig::start(
+        "ros2-out",
+        "ipc",
+        "force_rate = 50.0\n[perception.map]\nresolution = 0.1\nsize = 6.0",
+        wall_frame,
+    );
+    let _twist = TwistSource::start(
+        &rig.scene.prefix,
+        &rig.scene.domain,
+        support::daemon::SPEED,
+        0.0,
+        0.0,
+    );
+    let listener = rig.scene.listener(0.05);
+    listener.until("pushing back", pushing);
+    let start_ns = hapticd::time::monotonic_ns();
+    let sub = Peer::start(&["outputs", &rig.port.to_string(), "2.0"]);
+    let out = sub.rest().pop().expect("the outputs line");
+    let end_ns = hapticd::time::monotonic_ns();
+    // <prefix>/force over the same while (the listener's lines wait in a queue).
+    let during = listener.until("past the peer's window", |v| {
+        v["stamp_ns"].as_u64().unwrap_or(0) >= end_ns
+    });
+    let iceoryx: Vec<f64> = during
+        .iter()
+        .filter(|v| v["stamp_ns"].as_u64().unwrap_or(0) >= start_ns && pushing(v))
+        .map(|v| v["force"][0].as_f64().unwrap())
+        .collect();
+
+    // 50 Hz over 2 s is 100: a count, with a wide tolerance.
+    let forces = out["forces"].as_array().unwrap();
+    assert!(
+        (60..=140).contains(&forces.len()),
+        "{} WrenchStamped in 2 s at force_rate 50",
+        forces.len()
+    );
+    // The same force as <prefix>/force while the wall is ahead: pushing back (−x),
+    // about as strong on average over the same while.
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
+    let theirs: Vec<f64> = forces.iter().map(|f| f["x"].as_f64().unwrap()).collect();
+    let (ours_x, theirs_x) = (mean(&iceoryx), mean(&theirs));
+    assert!(
+        iceoryx.len() > 1000 && ours_x < -3.0,
+        "<prefix>/force pushes back: {ours_x} N over {} samples",
+        iceoryx.len()
+    );
+    assert!(
+        theirs_x < 0.0 && (theirs_x / ours_x - 1.0).abs() < 0.3,
+        "WrenchStamped x {theirs_x} N against <prefix>/force's {ours_x} N"
+    );
+    for f in forces {
+        assert_eq!(f["frame_id"], "base_link", "{f}");
+        assert!(f["x"].as_f64().unwrap() <= 0.0, "{f}");
+        assert!(f["z"].as_f64().unwrap().abs() < 1e-9, "{f}");
+        assert_eq!(f["torque"], serde_json::json!([0.0, 0.0, 0.0]), "{f}");
+    }
+
+    let cloud = &out["cloud"];
+    let names: Vec<&str> = cloud["fields"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no PointCloud2: {out}"))
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["x", "y", "z", "range", "in_path", "ttc"], "{cloud}");
+    for (i, f) in cloud["fields"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(f["offset"], 4 * i, "{f}");
+        assert_eq!(f["datatype"], PointField::FLOAT32, "{f}");
+        assert_eq!(f["count"], 1, "{f}");
+    }
+    let width = cloud["width"].as_u64().unwrap();
+    assert!(width > 0, "the wall's obstacles: {cloud}");
+    assert_eq!(cloud["height"], 1, "{cloud}");
+    assert_eq!(cloud["point_step"], 24, "{cloud}");
+    assert_eq!(cloud["row_step"].as_u64(), Some(24 * width), "{cloud}");
+    assert_eq!(
+        cloud["data_len"].as_u64(),
+        Some(24 * width),
+        "width = points: {cloud}"
+    );
+    assert_eq!(cloud["frame_id"], "base_link", "{cloud}");
+    assert_eq!(cloud["is_bigendian"], false, "{cloud}");
+
+    // size 6 m at 0.1 m: 60 cells a side, made odd so the platform sits in the centre.
+    let map = &out["map"];
+    assert_eq!(map["width"], 61, "{map}");
+    assert_eq!(map["height"], 61, "{map}");
+    assert!(
+        (map["resolution"].as_f64().unwrap() - 0.1).abs() < 1e-6,
+        "{map}"
+    );
+    assert_eq!(map["data_len"], 61 * 61, "{map}");
+    assert!(
+        map["known"].as_u64().unwrap() > 0,
+        "the wall is in the map: {map}"
+    );
+    assert_eq!(map["frame_id"], "odom", "{map}");
+    drop(rig);
 }
 
 /// Discovery: the SDK's graph query of `domain` lists the node, in `namespace` (`""`:
@@ -476,11 +763,14 @@ fn the_sdk_sees_the_node_in_its_domain_and_namespace() {
 fn a_late_subscriber_gets_the_sonar_frames() {
     let rig = Ros2Rig::start("ros2-tf", "ipc", "", wall_frame);
     let _twist = TwistSource::start(&rig.scene.prefix, &rig.scene.domain, 0.0, 0.0, 0.0);
-    let got = Peer::start(&["tf_static", &rig.port.to_string()]).rest();
+    let got = Recorded::of(Peer::start(&["tf_static", &rig.port.to_string()]).rest());
     let first = got
+        .samples
         .first()
-        .unwrap_or_else(|| panic!("no /tf_static: {got:?}"));
-    assert_eq!(first["attachment_len"], 33, "{first}");
+        .unwrap_or_else(|| panic!("no /tf_static: {:?}", got.samples));
+    // The kept sample keeps its attachment: the first of its publisher, with its GID.
+    assert_eq!(got.check("hapticd").values().sum::<usize>(), 1, "{first}");
+    assert_eq!(attachment_of(first).seq, 1, "{first}");
     let tfs = first["transforms"].as_array().unwrap();
     assert_eq!(tfs.len(), 12, "{first}");
     let s1 = &tfs[0];

@@ -24,6 +24,21 @@ fetch them with git at run time; the tests ship them).
                                    and topic endpoints
     peer.py tf_static PORT         subscribe late to /tf_static as rmw_zenoh does (a zenoh-ext
                                    AdvancedSubscriber with history) and print the transforms
+                                   and the raw attachment, then the publishers (below)
+    peer.py attachments PORT DOMAIN
+                                   a plain zenoh subscriber to every data key of DOMAIN: print
+                                   each sample's key and raw attachment as it comes, until
+                                   stdin closes; then the publishers (below)
+    peer.py outputs PORT SECONDS   subscribe to /hapticd/force (WrenchStamped), /hapticd/obstacles
+                                   (PointCloud2) and /hapticd/map (OccupancyGrid); from 0.5 s after
+                                   the first force, count the forces for SECONDS and print them
+                                   with the last cloud and map seen
+The publishers are one line {"publishers": [...]}: every publisher's liveliness token
+in the graph, with its node, topic, the data key its samples go to, and its GID as
+rmw_zenoh derives it, computed here with the xxhash package (the C xxHash): the
+XXH3-128 of the token's key expression, the low 64 bits then the high 64, each
+little-endian (rmw_zenoh's liveliness_utils.cpp copies `low64` then `high64` in the
+machine's order).
 Each prints "ready" on its own line once it is connected and declared.
 """
 
@@ -317,16 +332,134 @@ def graph(port, domain=0):
     say({"nodes": nodes, "topics": infos})
 
 
-def tf_static(port):
+def client(port):
+    """A plain zenoh client session of the router on PORT."""
     import zenoh
-    import zenoh.ext
 
-    s = store()
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    return zenoh.open(conf)
+
+
+def raw_attachment(sample):
+    att = sample.attachment
+    return bytes(att.to_bytes()).hex() if att is not None else None
+
+
+def publishers(session, domain):
+    """Every publisher's token in DOMAIN's graph, with the GID rmw_zenoh derives from it."""
+    import xxhash
+
+    out = []
+    for reply in session.liveliness().get(f"@ros2_lv/{domain}/**", timeout=2.0):
+        if reply.ok is None:
+            continue
+        key = str(reply.ok.key_expr)
+        parts = key.split("/")
+        # @ros2_lv/domain/zid/nid/id/MP/enclave/ns/node/topic/type/hash/qos
+        if len(parts) < 13 or parts[5] != "MP":
+            continue
+        topic = parts[9].replace("%", "/")
+        h = xxhash.xxh3_128_intdigest(key.encode())
+        out.append({
+            "token": key, "node": parts[8], "namespace": parts[7].replace("%", "/"), "topic": topic,
+            "data_key": f"{parts[1]}/{topic.strip('/')}/{parts[10]}/{parts[11]}",
+            "gid": h.to_bytes(16, "little").hex(),
+        })
+    return out
+
+
+def attachments(port, domain):
+    session = client(port)
+    lock = threading.Lock()
+
+    def on(sample):
+        with lock:
+            say({"key": str(sample.key_expr), "attachment": raw_attachment(sample),
+                 "received_ns": time.time_ns()})
+
+    sub = session.declare_subscriber(f"{domain}/**", on)
+    say("ready")
+    wait_stdin()
+    sub.undeclare()
+    with lock:
+        say({"publishers": publishers(session, domain)})
+    session.close()
+
+
+def outputs(port, seconds):
+    registry()
+    from zenoh_ros2_sdk import ROS2Subscriber
+
+    lock = threading.Lock()
+    forces = []
+    last = {}
+    first_force = threading.Event()
+    counting = {"until": None}
+
+    def on_force(m):
+        now = time.monotonic()
+        with lock:
+            if counting["until"] is None:
+                # From half a second after the first: what queued while the SDK got
+                # going arrives in a burst, and is not the rate.
+                counting["from"] = now + 0.5
+                counting["until"] = counting["from"] + seconds
+                first_force.set()
+            if counting["from"] <= now < counting["until"]:
+                f = m.wrench.force
+                forces.append({"frame_id": m.header.frame_id, "x": f.x, "y": f.y, "z": f.z,
+                               "torque": [m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]})
+
+    def on_cloud(m):
+        with lock:
+            last["cloud"] = {
+                "frame_id": m.header.frame_id, "height": m.height, "width": m.width,
+                "fields": [{"name": f.name, "offset": f.offset, "datatype": f.datatype, "count": f.count}
+                           for f in m.fields],
+                "point_step": m.point_step, "row_step": m.row_step, "data_len": len(m.data),
+                "is_bigendian": bool(m.is_bigendian), "is_dense": bool(m.is_dense),
+            }
+
+    def on_map(m):
+        with lock:
+            i = m.info
+            last["map"] = {
+                "frame_id": m.header.frame_id, "width": i.width, "height": i.height,
+                "resolution": i.resolution, "origin": [i.origin.position.x, i.origin.position.y],
+                "data_len": len(m.data), "known": int(sum(1 for c in m.data if c != -1)),
+            }
+
+    subs = [
+        ROS2Subscriber(topic="/hapticd/force", msg_type="geometry_msgs/msg/WrenchStamped",
+                       callback=on_force, router_port=port, node_name="force_test"),
+        ROS2Subscriber(topic="/hapticd/obstacles", msg_type="sensor_msgs/msg/PointCloud2",
+                       callback=on_cloud, router_port=port, node_name="cloud_test"),
+        ROS2Subscriber(topic="/hapticd/map", msg_type="nav_msgs/msg/OccupancyGrid",
+                       callback=on_map, router_port=port, node_name="map_test"),
+    ]
+    say("ready")
+    first_force.wait(60)
+    time.sleep(seconds + 1.0)
+    # The first cloud and map may come after the first force: wait for them too.
+    for _ in range(100):
+        with lock:
+            if "cloud" in last and "map" in last:
+                break
+        time.sleep(0.1)
+    with lock:
+        say({"forces": forces, "seconds": seconds, **last})
+    for sub in subs:
+        sub.close()
+
+
+def tf_static(port):
+    import zenoh.ext
+
+    s = store()
+    session = client(port)
     from zenoh_ros2_sdk.utils import ros2_to_dds_type
 
     import hashes
@@ -338,9 +471,9 @@ def tf_static(port):
 
     def on(sample):
         msg = s.deserialize_cdr(bytes(sample.payload.to_bytes()), name)
-        att = sample.attachment
         got.append({
-            "attachment_len": len(att.to_bytes()) if att is not None else 0,
+            "key": str(sample.key_expr), "attachment": raw_attachment(sample),
+            "received_ns": time.time_ns(),
             "transforms": [{
                 "parent": t.header.frame_id, "child": t.child_frame_id,
                 "x": t.transform.translation.x, "y": t.transform.translation.y,
@@ -359,6 +492,7 @@ def tf_static(port):
     for g in got:
         say(g)
     sub.undeclare()
+    say({"publishers": publishers(session, 0)})
     session.close()
 
 
@@ -381,6 +515,10 @@ def main():
         command(int(args[0]), args[1])
     elif cmd == "graph":
         graph(int(args[0]), int(args[1]) if len(args) > 1 else 0)
+    elif cmd == "attachments":
+        attachments(int(args[0]), int(args[1]))
+    elif cmd == "outputs":
+        outputs(int(args[0]), float(args[1]))
     elif cmd == "tf_static":
         tf_static(int(args[0]))
     else:
