@@ -12,13 +12,33 @@ fetch them with git at run time; the tests ship them).
                                    print {type: hex} of rosbags' own encodings
     peer.py range PORT N           subscribe to /sonar_1../sonar_12 and print the first N
                                    Range messages, one JSON object a line
-    peer.py twist PORT VX WZ       publish Twist(VX, WZ) on /cmd_vel at 20 Hz until stdin closes
+    peer.py twist PORT VX WZ [TYPE TOPIC]
+                                   publish a twist of (VX, WZ) at 20 Hz until stdin closes, as
+                                   TYPE (twist: geometry_msgs/Twist, the default; twist_stamped:
+                                   geometry_msgs/TwistStamped; odometry: the twist of
+                                   nav_msgs/Odometry) on TOPIC (default /cmd_vel)
     peer.py command PORT TOPIC     subscribe to Twist on TOPIC and print each as it comes, as
-                                   {"vx", "vy", "wz"}, until 1 s after a zero twist that
-                                   follows a moving one
-    peer.py graph PORT             print the ROS graph as JSON: nodes and topic endpoints
+                                   {"vx", "vy", "wz", "t"} (t: the peer's monotonic s), until
+                                   1 s after a zero twist that follows a moving one
+    peer.py graph PORT [DOMAIN]    print the ROS graph of DOMAIN (default 0) as JSON: nodes
+                                   and topic endpoints
     peer.py tf_static PORT         subscribe late to /tf_static as rmw_zenoh does (a zenoh-ext
                                    AdvancedSubscriber with history) and print the transforms
+                                   and the raw attachment, then the publishers (below)
+    peer.py attachments PORT DOMAIN
+                                   a plain zenoh subscriber to every data key of DOMAIN: print
+                                   each sample's key and raw attachment as it comes, until
+                                   stdin closes; then the publishers (below)
+    peer.py outputs PORT SECONDS   subscribe to /hapticd/force (WrenchStamped), /hapticd/obstacles
+                                   (PointCloud2) and /hapticd/map (OccupancyGrid); from 0.5 s after
+                                   the first force, count the forces for SECONDS and print them
+                                   with the last cloud and map seen
+The publishers are one line {"publishers": [...]}: every publisher's liveliness token
+in the graph, with its node, topic, the data key its samples go to, and its GID as
+rmw_zenoh derives it, computed here with the xxhash package (the C xxHash): the
+XXH3-128 of the token's key expression, the low 64 bits then the high 64, each
+little-endian (rmw_zenoh's liveliness_utils.cpp copies `low64` then `high64` in the
+machine's order).
 Each prints "ready" on its own line once it is connected and declared.
 """
 
@@ -212,18 +232,50 @@ def range_(port, n):
         s.close()
 
 
-def twist(port, vx, wz):
+TWIST_TYPES = {
+    "twist": "geometry_msgs/msg/Twist",
+    "twist_stamped": "geometry_msgs/msg/TwistStamped",
+    "odometry": "nav_msgs/msg/Odometry",
+}
+
+
+def twist(port, vx, wz, kind="twist", topic="/cmd_vel"):
     registry()
     from zenoh_ros2_sdk import ROS2Publisher
 
-    pub = ROS2Publisher(topic="/cmd_vel", msg_type="geometry_msgs/msg/Twist", router_port=port,
+    pub = ROS2Publisher(topic=topic, msg_type=TWIST_TYPES[kind], router_port=port,
                         node_name="twist_test")
     stop = threading.Event()
     threading.Thread(target=lambda: (wait_stdin(), stop.set()), daemon=True).start()
     say("ready")
-    V3 = pub.session_mgr.store.types["geometry_msgs/msg/Vector3"]
+    t = pub.session_mgr.store.types
+    V3 = t["geometry_msgs/msg/Vector3"]
+
+    def fields():
+        tw = t["geometry_msgs/msg/Twist"](linear=V3(x=vx, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=wz))
+        if kind == "twist":
+            return {"linear": tw.linear, "angular": tw.angular}
+        now = time.time_ns()
+        Time = t["builtin_interfaces/msg/Time"]
+        header = t["std_msgs/msg/Header"](
+            stamp=Time(sec=now // 10**9, nanosec=now % 10**9),
+            frame_id="odom" if kind == "odometry" else "base_link")
+        if kind == "twist_stamped":
+            return {"header": header, "twist": tw}
+        np = __import__("numpy")
+        return {
+            "header": header, "child_frame_id": "base_link",
+            "pose": t["geometry_msgs/msg/PoseWithCovariance"](
+                pose=t["geometry_msgs/msg/Pose"](
+                    position=t["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                    orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+                covariance=np.zeros(36, dtype=np.float64)),
+            "twist": t["geometry_msgs/msg/TwistWithCovariance"](
+                twist=tw, covariance=np.zeros(36, dtype=np.float64)),
+        }
+
     while not stop.wait(0.05):
-        pub.publish(linear=V3(x=vx, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=wz))
+        pub.publish(**fields())
     pub.close()
 
 
@@ -237,7 +289,7 @@ def command(port, topic):
 
     def on(m):
         with lock:
-            got.append({"vx": m.linear.x, "vy": m.linear.y, "wz": m.angular.z})
+            got.append({"vx": m.linear.x, "vy": m.linear.y, "wz": m.angular.z, "t": time.monotonic()})
             say(got[-1])
             moving = any(g["vx"] != 0.0 for g in got)
             if moving and m.linear.x == 0.0 and m.linear.y == 0.0 and m.angular.z == 0.0:
@@ -252,7 +304,7 @@ def command(port, topic):
     sub.close()
 
 
-def graph(port):
+def graph(port, domain=0):
     registry()
     from zenoh_ros2_sdk.discovery import get_topic_info, get_topic_names_and_types
     from zenoh_ros2_sdk.session import ZenohSession
@@ -260,14 +312,14 @@ def graph(port):
     session = ZenohSession.get_instance("127.0.0.1", port)
     say("ready")
     nodes = []
-    for reply in session.liveliness.get("@ros2_lv/*/*/*/*/NN/**", timeout=2.0):
+    for reply in session.liveliness.get(f"@ros2_lv/{domain}/*/*/*/NN/**", timeout=2.0):
         if reply.ok is not None:
             parts = str(reply.ok.key_expr).split("/")
             nodes.append({"domain": parts[1], "zid": parts[2], "namespace": parts[7], "name": parts[8]})
-    topics = get_topic_names_and_types(router_port=port, timeout=2.0)
+    topics = get_topic_names_and_types(domain_id=domain, router_port=port, timeout=2.0)
     infos = {}
     for name, _types in topics:
-        info = get_topic_info(name, router_port=port, timeout=2.0, verbose=True)
+        info = get_topic_info(name, domain_id=domain, router_port=port, timeout=2.0, verbose=True)
         if info is None:
             continue
         infos[name] = {
@@ -280,16 +332,134 @@ def graph(port):
     say({"nodes": nodes, "topics": infos})
 
 
-def tf_static(port):
+def client(port):
+    """A plain zenoh client session of the router on PORT."""
     import zenoh
-    import zenoh.ext
 
-    s = store()
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    return zenoh.open(conf)
+
+
+def raw_attachment(sample):
+    att = sample.attachment
+    return bytes(att.to_bytes()).hex() if att is not None else None
+
+
+def publishers(session, domain):
+    """Every publisher's token in DOMAIN's graph, with the GID rmw_zenoh derives from it."""
+    import xxhash
+
+    out = []
+    for reply in session.liveliness().get(f"@ros2_lv/{domain}/**", timeout=2.0):
+        if reply.ok is None:
+            continue
+        key = str(reply.ok.key_expr)
+        parts = key.split("/")
+        # @ros2_lv/domain/zid/nid/id/MP/enclave/ns/node/topic/type/hash/qos
+        if len(parts) < 13 or parts[5] != "MP":
+            continue
+        topic = parts[9].replace("%", "/")
+        h = xxhash.xxh3_128_intdigest(key.encode())
+        out.append({
+            "token": key, "node": parts[8], "namespace": parts[7].replace("%", "/"), "topic": topic,
+            "data_key": f"{parts[1]}/{topic.strip('/')}/{parts[10]}/{parts[11]}",
+            "gid": h.to_bytes(16, "little").hex(),
+        })
+    return out
+
+
+def attachments(port, domain):
+    session = client(port)
+    lock = threading.Lock()
+
+    def on(sample):
+        with lock:
+            say({"key": str(sample.key_expr), "attachment": raw_attachment(sample),
+                 "received_ns": time.time_ns()})
+
+    sub = session.declare_subscriber(f"{domain}/**", on)
+    say("ready")
+    wait_stdin()
+    sub.undeclare()
+    with lock:
+        say({"publishers": publishers(session, domain)})
+    session.close()
+
+
+def outputs(port, seconds):
+    registry()
+    from zenoh_ros2_sdk import ROS2Subscriber
+
+    lock = threading.Lock()
+    forces = []
+    last = {}
+    first_force = threading.Event()
+    counting = {"until": None}
+
+    def on_force(m):
+        now = time.monotonic()
+        with lock:
+            if counting["until"] is None:
+                # From half a second after the first: what queued while the SDK got
+                # going arrives in a burst, and is not the rate.
+                counting["from"] = now + 0.5
+                counting["until"] = counting["from"] + seconds
+                first_force.set()
+            if counting["from"] <= now < counting["until"]:
+                f = m.wrench.force
+                forces.append({"frame_id": m.header.frame_id, "x": f.x, "y": f.y, "z": f.z,
+                               "torque": [m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]})
+
+    def on_cloud(m):
+        with lock:
+            last["cloud"] = {
+                "frame_id": m.header.frame_id, "height": m.height, "width": m.width,
+                "fields": [{"name": f.name, "offset": f.offset, "datatype": f.datatype, "count": f.count}
+                           for f in m.fields],
+                "point_step": m.point_step, "row_step": m.row_step, "data_len": len(m.data),
+                "is_bigendian": bool(m.is_bigendian), "is_dense": bool(m.is_dense),
+            }
+
+    def on_map(m):
+        with lock:
+            i = m.info
+            last["map"] = {
+                "frame_id": m.header.frame_id, "width": i.width, "height": i.height,
+                "resolution": i.resolution, "origin": [i.origin.position.x, i.origin.position.y],
+                "data_len": len(m.data), "known": int(sum(1 for c in m.data if c != -1)),
+            }
+
+    subs = [
+        ROS2Subscriber(topic="/hapticd/force", msg_type="geometry_msgs/msg/WrenchStamped",
+                       callback=on_force, router_port=port, node_name="force_test"),
+        ROS2Subscriber(topic="/hapticd/obstacles", msg_type="sensor_msgs/msg/PointCloud2",
+                       callback=on_cloud, router_port=port, node_name="cloud_test"),
+        ROS2Subscriber(topic="/hapticd/map", msg_type="nav_msgs/msg/OccupancyGrid",
+                       callback=on_map, router_port=port, node_name="map_test"),
+    ]
+    say("ready")
+    first_force.wait(60)
+    time.sleep(seconds + 1.0)
+    # The first cloud and map may come after the first force: wait for them too.
+    for _ in range(100):
+        with lock:
+            if "cloud" in last and "map" in last:
+                break
+        time.sleep(0.1)
+    with lock:
+        say({"forces": forces, "seconds": seconds, **last})
+    for sub in subs:
+        sub.close()
+
+
+def tf_static(port):
+    import zenoh.ext
+
+    s = store()
+    session = client(port)
     from zenoh_ros2_sdk.utils import ros2_to_dds_type
 
     import hashes
@@ -301,9 +471,9 @@ def tf_static(port):
 
     def on(sample):
         msg = s.deserialize_cdr(bytes(sample.payload.to_bytes()), name)
-        att = sample.attachment
         got.append({
-            "attachment_len": len(att.to_bytes()) if att is not None else 0,
+            "key": str(sample.key_expr), "attachment": raw_attachment(sample),
+            "received_ns": time.time_ns(),
             "transforms": [{
                 "parent": t.header.frame_id, "child": t.child_frame_id,
                 "x": t.transform.translation.x, "y": t.transform.translation.y,
@@ -322,6 +492,7 @@ def tf_static(port):
     for g in got:
         say(g)
     sub.undeclare()
+    say({"publishers": publishers(session, 0)})
     session.close()
 
 
@@ -339,11 +510,15 @@ def main():
     elif cmd == "range":
         range_(int(args[0]), int(args[1]))
     elif cmd == "twist":
-        twist(int(args[0]), float(args[1]), float(args[2]))
+        twist(int(args[0]), float(args[1]), float(args[2]), *args[3:5])
     elif cmd == "command":
         command(int(args[0]), args[1])
     elif cmd == "graph":
-        graph(int(args[0]))
+        graph(int(args[0]), int(args[1]) if len(args) > 1 else 0)
+    elif cmd == "attachments":
+        attachments(int(args[0]), int(args[1]))
+    elif cmd == "outputs":
+        outputs(int(args[0]), float(args[1]))
     elif cmd == "tf_static":
         tf_static(int(args[0]))
     else:
