@@ -1,19 +1,7 @@
 //! Time stamps: `CLOCK_MONOTONIC` in nanoseconds, the one clock of every stamp in
 //! hapticd and in its samples (SPEC: "Time stamps are CLOCK_MONOTONIC nanoseconds").
 
-/// Nanoseconds in a second.
-pub const NS_PER_S: u64 = 1_000_000_000;
-
-/// Now, on `CLOCK_MONOTONIC` (ns). A vDSO call: no system call on Linux x86-64.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
-}
+pub use ipc_types::rt::{NS_PER_S, monotonic_ns};
 
 /// Seconds to nanoseconds, saturating; negative or NaN gives 0.
 pub fn secs_to_ns(s: f64) -> u64 {

@@ -62,7 +62,8 @@ pub struct DriverConfig {
     pub watchdog: f64,
     /// SCHED_FIFO priority of the loop, 1 to 99; 0 keeps the normal scheduler.
     pub priority: u8,
-    /// `mlockall`, so the loop never page-faults.
+    /// `mlockall` (`MCL_ONFAULT`: every page is locked once touched), so the loop does
+    /// not page-fault once its first ticks have run.
     pub lock_memory: bool,
     /// First wait before reopening a lost device (s); doubles up to `reopen_max`.
     pub reopen_min: f64,

@@ -101,7 +101,11 @@ fn real_time(d: &DriverConfig) -> u8 {
     let mut rt_bits = 0;
     if d.lock_memory {
         match rt::lock_memory() {
-            Ok(()) => rt_bits |= DRIVER_RT_MLOCK,
+            Ok(()) => {
+                rt_bits |= DRIVER_RT_MLOCK;
+                // Pages are locked as they are touched: touch the loop's stack now.
+                rt::prefault_stack();
+            }
             Err(e) => tracing::warn!("mlockall refused ({e}); the loop may page-fault"),
         }
     }
