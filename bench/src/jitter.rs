@@ -8,8 +8,12 @@
 //! rows are counts: wake-ups later than 1, 5 and 10 ms per 10 minutes, each side
 //! against the other, with p99 and p99.9. While each run goes, a tracefs capture
 //! ([`crate::trace`]) watches the loop's CPU and attributes every wake-up later than
-//! 5 ms: the VM (no runnable competitor, the vCPU was not running) or ours (naming
-//! what ran). `/proc/stat` steal is read over each side and condition.
+//! 5 ms to a [`Class`]: the VM (no runnable competitor, the vCPU was not running,
+//! or an interrupt handler that ran for milliseconds), ours (a thread of the process
+//! under test), the harness (the benchmark's own threads) or other (any other task),
+//! naming what ran. `/proc/stat` steal is read over each side and condition, and
+//! around each stall. The benchmark's own threads are pinned to the other CPU
+//! ([`crate::harness`]) for the whole run.
 
 use crate::Ctx;
 use crate::machine::{Steal, StealSpent};
@@ -17,7 +21,7 @@ use crate::report::{Row, Section, times};
 use crate::scene::{DaemonSettings, Scene};
 use crate::source::{Source, SourceKind};
 use crate::stats::{self, Pcts, ratio};
-use crate::trace::{Capture, Stall};
+use crate::trace::{Capture, Class, Stall};
 use anyhow::{Context, Result, bail};
 use hdrhistogram::Histogram;
 use std::path::PathBuf;
@@ -140,14 +144,27 @@ fn cyclictest_histogram(json: &std::path::Path) -> Result<Histogram<u64>> {
     Ok(h)
 }
 
-fn run_cyclictest(o: &Options, scene: &Scene) -> Result<(Histogram<u64>, String)> {
+/// What one run measured: its histogram, its command line, and the pid of the
+/// process under test (whose threads are "ours" in its stalls).
+struct Run {
+    hist: Histogram<u64>,
+    command: String,
+    pid: Option<u32>,
+}
+
+fn run_cyclictest(o: &Options, scene: &Scene) -> Result<Run> {
     let json = scene.dir.join("cyclictest.json");
     let args = cyclictest_args(o, &json);
-    let out = Command::new("cyclictest")
+    let mut command = Command::new("cyclictest");
+    let child = crate::harness::unpinned(&mut command)
         .args(&args)
         .stdin(Stdio::null())
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .context("cyclictest (Debian: apt-get install rt-tests)")?;
+    let pid = child.id();
+    let out = child.wait_with_output().context("wait for cyclictest")?;
     if !out.status.success() {
         bail!(
             "cyclictest failed ({}): {}",
@@ -155,10 +172,11 @@ fn run_cyclictest(o: &Options, scene: &Scene) -> Result<(Histogram<u64>, String)
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    Ok((
-        cyclictest_histogram(&json)?,
-        format!("cyclictest {}", args.join(" ")),
-    ))
+    Ok(Run {
+        hist: cyclictest_histogram(&json)?,
+        command: format!("cyclictest {}", args.join(" ")),
+        pid: Some(pid),
+    })
 }
 
 /// The CPU the input threads go to: another than the loop's.
@@ -166,7 +184,7 @@ fn other_cpu(cpu: usize) -> usize {
     if cpu == 0 { 1 } else { 0 }
 }
 
-fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<(Histogram<u64>, String)> {
+fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<Run> {
     let mut source = Source::open(SourceKind::PtyFeed { rate_hz: 20.0 }, scene)?;
     // The loop alone on its CPU, as cyclictest is; the input threads on the other.
     let settings = DaemonSettings {
@@ -180,6 +198,7 @@ fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<(Histogram<u64>,
     let hgrm_arg = hgrm.display().to_string();
     let mut daemon = scene.daemon(&config, &["--hgrm", &hgrm_arg])?;
     ctx.facts.take_loop_line(&daemon.wait_running()?);
+    let pid = daemon.pid();
     source.start()?;
     std::thread::sleep(Duration::from_secs(u64::from(o.run_secs())));
     let (status, _) = daemon.stop()?;
@@ -187,16 +206,17 @@ fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<(Histogram<u64>,
     if !status.success() {
         bail!("hapticd exited with {status}");
     }
-    Ok((
-        crate::hgrm::merged(&hgrm, "tick_jitter")?,
-        format!(
+    Ok(Run {
+        hist: crate::hgrm::merged(&hgrm, "tick_jitter")?,
+        command: format!(
             "{} run --config CONFIG --hgrm jitter.hgrm   # rt.priority = {}, rt.rate_hz = 1000, rt.cpu = {}, rt.lock_memory = true; pty feed at 20 Hz; SIGINT after {} s",
             ctx.hapticd.display(),
             o.priority,
             o.cpu,
             o.run_secs()
         ),
-    ))
+        pid,
+    })
 }
 
 fn stress(o: &Options, total_s: u32) -> Result<(Child, String)> {
@@ -226,6 +246,10 @@ struct Side {
     steal: StealSpent,
     stalls: Vec<Stall>,
     traced: Histogram<u64>,
+    /// Wake-ups of same-named threads of other processes, left out of `traced`.
+    left_out: u64,
+    /// Whether the steal counter was read around every run's stalls.
+    steal_read: bool,
 }
 
 impl Side {
@@ -235,7 +259,19 @@ impl Side {
             steal: StealSpent::default(),
             stalls: Vec::new(),
             traced: stats::histogram(),
+            left_out: 0,
+            steal_read: true,
         }
+    }
+
+    /// The stalls of `class`.
+    fn of(&self, class: Class) -> impl Iterator<Item = &Stall> {
+        self.stalls.iter().filter(move |s| s.class == class)
+    }
+
+    /// `VM a · ours b · harness c · other d (of n)`.
+    fn by_class(&self) -> String {
+        format!("{} (of {})", by_class(&self.stalls), self.stalls.len())
     }
 
     /// Runs `f` with the steal and, when `trace`, a tracefs capture around it.
@@ -243,7 +279,7 @@ impl Side {
         &mut self,
         o: &Options,
         trace: &mut Result<(), String>,
-        f: impl FnOnce() -> Result<(Histogram<u64>, String)>,
+        f: impl FnOnce() -> Result<Run>,
     ) -> Result<String> {
         let capture = match trace {
             Ok(()) => match Capture::start(o.cpu, other_cpu(o.cpu), &TRACED, STALL_NS) {
@@ -259,12 +295,15 @@ impl Side {
         let result = f();
         self.steal.add(&steal.since());
         if let Some(c) = capture {
-            match c.finish() {
+            let under_test = result.as_ref().ok().and_then(|r| r.pid);
+            match c.finish(under_test) {
                 Ok(r) => {
                     self.traced
                         .add(&r.lateness)
                         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
                     self.stalls.extend(r.stalls);
+                    self.left_out += r.others_left_out;
+                    self.steal_read &= r.steal_read;
                     if !r.missing_events.is_empty() && trace.is_ok() {
                         crate::progress(format!(
                             "jitter: this kernel lacks the trace events {}",
@@ -275,15 +314,75 @@ impl Side {
                 Err(e) => *trace = Err(format!("{e:#}")),
             }
         }
-        let (h, cmd) = result?;
-        self.hist.add(&h).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        Ok(cmd)
+        let run = result?;
+        self.hist
+            .add(&run.hist)
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        Ok(run.command)
     }
 }
 
 /// Where the trace of every stall is written, one file each.
 fn stalls_dir() -> PathBuf {
     std::env::temp_dir().join(format!("hapticd-bench-stalls-{}", std::process::id()))
+}
+
+/// `VM a · ours b · harness c · other d`: the stalls counted by class.
+pub fn by_class(stalls: &[Stall]) -> String {
+    Class::ALL
+        .iter()
+        .map(|c| {
+            let n = stalls.iter().filter(|s| s.class == *c).count();
+            let name = if *c == Class::Vm { "VM" } else { c.name() };
+            format!("{name} {n}")
+        })
+        .collect::<Vec<_>>()
+        .join(" · ")
+}
+
+/// How many stalls of each class the notes list with their trace; the rest are
+/// counted.
+const LISTED_PER_CLASS: usize = 20;
+
+/// The notes on one side's stalls, grouped by class (the guest's classes first,
+/// since those are the ones to act on), each with the file its trace is saved in.
+fn stall_notes(side: &str, condition: &str, stalls: &[Stall]) -> Vec<String> {
+    let saved = save_stalls(side, condition, stalls);
+    let mut out = Vec::new();
+    for class in [Class::Ours, Class::Harness, Class::Other, Class::Vm] {
+        let of: Vec<&String> = stalls
+            .iter()
+            .zip(&saved)
+            .filter(|(s, _)| s.class == class)
+            .map(|(_, line)| line)
+            .collect();
+        for line in of.iter().take(LISTED_PER_CLASS) {
+            out.push(format!(
+                "{condition}, {side} stall ({}): {line}",
+                class.name()
+            ));
+        }
+        if of.len() > LISTED_PER_CLASS {
+            out.push(format!(
+                "{condition}: {} more {side} stalls of {}, traces in {}",
+                of.len() - LISTED_PER_CLASS,
+                class.name(),
+                stalls_dir().display()
+            ));
+        }
+    }
+    let vm: Vec<&Stall> = stalls.iter().filter(|s| s.class == Class::Vm).collect();
+    if !vm.is_empty() {
+        let read = vm.iter().filter(|s| s.steal_ticks.is_some()).count();
+        let moved = vm.iter().filter(|s| s.steal_moved()).count();
+        out.push(format!(
+            "{condition}, {side}: of its {} stalls of the VM, the steal counter of the loop's \
+             CPU was read around {read} and moved around {moved} (`/proc/stat` counts steal in \
+             10 ms ticks, so a 5 ms stall may leave it unmoved)",
+            vm.len()
+        ));
+    }
+    out
 }
 
 fn save_stalls(side: &str, condition: &str, stalls: &[Stall]) -> Vec<String> {
@@ -311,6 +410,26 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         title: "Tick jitter against cyclictest".into(),
         ..Section::default()
     };
+    // Every thread of the benchmark from here on (the pty feeder `bench-feed`, the
+    // twist publisher, the output readers, the trace reader and the steal sampler)
+    // stays off the loop's CPU; hapticd and cyclictest start unpinned and pin
+    // themselves.
+    let harness_cpu = other_cpu(o.cpu);
+    let pinned = crate::harness::pin(harness_cpu);
+    let pin_note = match &pinned {
+        Ok(p) => format!(
+            "The benchmark's own threads (the pty feeder `bench-feed`, the twist publisher \
+             `bench-twist`, the output readers, the trace reader and the steal sampler) run \
+             pinned to CPU {}; hapticd and cyclictest start with the machine's CPUs and pin \
+             themselves.",
+            p.cpu
+        ),
+        Err(e) => format!(
+            "The benchmark's own threads could not be pinned to CPU {harness_cpu} ({e}): they \
+             may run on the loop's CPU."
+        ),
+    };
+    let _pinned = pinned;
     let mut trace: Result<(), String> = if o.trace {
         crate::trace::tracefs()
             .map(|_| ())
@@ -407,13 +526,23 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                 "",
             ));
         }
-        let mine = ours.stalls.iter().filter(|s| s.verdict.is_ours()).count();
-        let theirs = reference
-            .stalls
-            .iter()
-            .filter(|s| s.verdict.is_ours())
-            .count();
+        let mine = ours.of(Class::Ours).count();
+        let theirs = reference.of(Class::Ours).count();
         let traced = trace.is_ok();
+        section.rows.push(Row::info(
+            format!("stalls over 5 ms by class, {condition}"),
+            if traced {
+                ours.by_class()
+            } else {
+                "not attributed".into()
+            },
+            if traced {
+                format!("cyclictest {}", reference.by_class())
+            } else {
+                "—".into()
+            },
+            "—",
+        ));
         section.rows.push(Row::new(
             format!("stalls over 5 ms that are ours, {condition}"),
             if traced {
@@ -430,7 +559,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             "none ours, every one traced",
             traced && mine == 0,
             match &trace {
-                Ok(()) => "the stalls named in the notes".to_owned(),
+                Ok(()) => "the stalls of class ours named in the notes".to_owned(),
                 Err(e) => format!("no tracefs capture: {e}"),
             },
         ));
@@ -449,23 +578,25 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         if traced {
             section.notes.push(format!(
                 "{condition}, the kernel's view (tracefs, deadline `hrtimer_start … mode=ABS` \
-                 to `sched_switch` in): hapticd {} wake-ups, {} later than 5 ms; cyclictest {}, {}.",
+                 to `sched_switch` in, the process under test only): hapticd {} wake-ups, {} later \
+                 than 5 ms; cyclictest {}, {}. Wake-ups of same-named threads of other processes \
+                 left out: {} and {}. Stalls over 5 ms by class: hapticd {}; cyclictest {}.{}",
                 ours.traced.len(),
                 later_than(&ours.traced, 5),
                 reference.traced.len(),
                 later_than(&reference.traced, 5),
+                ours.left_out,
+                reference.left_out,
+                ours.by_class(),
+                reference.by_class(),
+                if ours.steal_read && reference.steal_read {
+                    ""
+                } else {
+                    " The steal counter could not be read around every run."
+                },
             ));
             for (side, stalls) in [("hapticd", &ours.stalls), ("cyclictest", &reference.stalls)] {
-                for line in save_stalls(side, condition, stalls).into_iter().take(20) {
-                    section.notes.push(format!("{condition}, stall: {line}"));
-                }
-                if stalls.len() > 20 {
-                    section.notes.push(format!(
-                        "{condition}: {} more {side} stalls, traces in {}",
-                        stalls.len() - 20,
-                        stalls_dir().display()
-                    ));
-                }
+                section.notes.extend(stall_notes(side, condition, stalls));
             }
         }
     }
@@ -482,17 +613,24 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
              /dev/cpu_dma_latency at 0 for itself, and both see the same power management. \
              cyclictest reports whole µs (truncated): its buckets are taken at their middle (+0.5 µs). \
              Stalls: a tracefs instance on CPU {} (sched_switch, sched_wakeup, hard and soft irqs, \
-             the local timer, hrtimer_start; trace clock mono) runs beside each run; a wake-up \
-             more than 5 ms after its deadline is \"ours\" when other tasks or handlers held the CPU \
-             for at least a fifth of the gap (they are named), else \"the VM\": no runnable \
-             competitor, the vCPU was not running.",
+             the local timer, irq_work and IPI vectors, hrtimer_start; trace clock mono; \
+             record-tgid) runs beside each run, with the CPU's `/proc/stat` steal read every 2 ms; \
+             a wake-up of the process under test more than 5 ms after its deadline is the VM's when \
+             the guest held the CPU for less than a fifth of the gap: the CPU idle and the trace \
+             silent, or an interrupt handler running longer than {:.0} ms (Linux handlers run in \
+             microseconds: the vCPU was not running inside it). Else it is the class that held \
+             the CPU longest after the wake-up: \"ours\" (a thread of the process under test), \
+             \"harness\" (a thread of this benchmark), \"other\" (any other task, or short \
+             handlers). The steal counter's advance around each stall is kept with it as \
+             corroboration; in 10 ms ticks it cannot decide a 5 ms stall alone. {pin_note}",
             o.rounds,
             o.run_secs(),
             o.measured_secs(),
             o.priority,
             o.cpu,
             other_cpu(o.cpu),
-            o.cpu
+            o.cpu,
+            crate::trace::HANDLER_VM_NS as f64 / 1e6,
         ),
     );
     Ok(section)
@@ -515,6 +653,50 @@ mod tests {
         assert!(count_met(0.0, 0.0), "none against none meets the goal");
         assert!(count_met(15.0, 10.0) && !count_met(16.0, 10.0));
         assert!(!count_met(1.0, 0.0));
+    }
+
+    fn stall(class: Class, steal_ticks: Option<u64>) -> Stall {
+        Stall {
+            comm: "hapticd-loop".into(),
+            pid: 2,
+            tgid: Some(1),
+            deadline_ns: 10_000_000_000,
+            woken_ns: None,
+            running_ns: 10_007_000_000,
+            class,
+            spans: Vec::new(),
+            silence_ns: 7_000_000,
+            steal_ticks,
+            on_cpu_at_deadline: "idle".into(),
+            lines: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn stalls_are_counted_and_listed_by_class() {
+        let stalls = vec![
+            stall(Class::Vm, Some(1)),
+            stall(Class::Harness, Some(0)),
+            stall(Class::Vm, Some(0)),
+            stall(Class::Vm, None),
+            stall(Class::Other, None),
+        ];
+        assert_eq!(by_class(&stalls), "VM 3 · ours 0 · harness 1 · other 1");
+        let notes = stall_notes("hapticd", "no added load", &stalls);
+        // The guest's classes first, then the VM's, then the steal's corroboration.
+        let classes: Vec<&str> = notes
+            .iter()
+            .filter_map(|n| n.split(" stall (").nth(1))
+            .filter_map(|n| n.split(')').next())
+            .collect();
+        assert_eq!(classes, ["harness", "other", "the VM", "the VM", "the VM"]);
+        let last = notes.last().unwrap();
+        assert!(
+            last.contains("of its 3 stalls of the VM")
+                && last.contains("read around 2 and moved around 1"),
+            "{last}"
+        );
+        let _ = std::fs::remove_dir_all(stalls_dir());
     }
 
     #[test]

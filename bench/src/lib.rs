@@ -11,7 +11,8 @@
 //!   and a twist publisher; the simulator later);
 //! - [`stats`], [`hgrm`], [`procfs`]: histograms, the daemon's interval log, `/proc`;
 //! - [`trace`]: the kernel's tracefs account of each late wake-up, for the jitter's
-//!   stall attribution;
+//!   stall attribution, and [`harness`]: the benchmark's own threads pinned off the
+//!   measured CPU;
 //! - [`report`], [`machine`]: the rows and the machine facts of `BENCHMARKS.md`.
 //!
 //! The benchmarks: [`jitter`], [`latency`], [`processing`], [`shm_udp`], [`cost`],
@@ -23,6 +24,7 @@
 pub mod child;
 pub mod cost;
 pub mod fuzz;
+pub mod harness;
 pub mod hgrm;
 pub mod jitter;
 pub mod latency;

@@ -310,7 +310,9 @@ impl Scene {
 /// Starts `hapticd run --config CONFIG ARGS` from `hapticd`, logging at info; returns
 /// the child and the gathered lines of its stderr (the log) and stdout (the summary).
 pub fn spawn_run(hapticd: &Path, config: &Path, args: &[&str]) -> Result<(Child, Lines, Lines)> {
-    let mut child = Command::new(hapticd)
+    let mut command = Command::new(hapticd);
+    // Not confined with the harness when the jitter benchmark has pinned it.
+    let mut child = crate::harness::unpinned(&mut command)
         .arg("run")
         .arg("--config")
         .arg(config)
