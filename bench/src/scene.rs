@@ -330,7 +330,8 @@ pub fn spawn_run_via(
         }
         None => Command::new(hapticd),
     };
-    let mut child = command
+    // Not confined with the harness when the jitter benchmark has pinned it.
+    let mut child = crate::harness::unpinned(&mut command)
         .arg("run")
         .arg("--config")
         .arg(config)
