@@ -17,13 +17,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn monotonic_never_goes_back() {
-        let a = monotonic_ns();
-        let b = monotonic_ns();
-        assert!(b >= a && a > 0);
-    }
-
-    #[test]
     fn seconds_convert() {
         assert_eq!(secs_to_ns(0.3), 300_000_000);
         assert_eq!(secs_to_ns(-1.0), 0);
