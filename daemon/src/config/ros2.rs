@@ -2,6 +2,7 @@
 //! and domain, and each topic's name and QoS. Off by default; restart to change.
 
 use super::Validator;
+use crate::ros2::keys::qualified;
 use serde::{Deserialize, Serialize};
 
 /// `ros2.mode`: how the zenoh session joins the network.
@@ -227,15 +228,6 @@ pub fn name_problem(name: &str, topic: bool) -> Option<String> {
 }
 
 impl Ros2Config {
-    /// `topic` as the node resolves it: absolute as it is, relative under the namespace.
-    fn resolved(&self, topic: &str) -> String {
-        if topic.starts_with('/') {
-            topic.to_owned()
-        } else {
-            format!("{}/{topic}", self.namespace.trim_end_matches('/'))
-        }
-    }
-
     /// Whether the twist in would be the node's own command out: the two are the same
     /// `geometry_msgs/Twist` topic, with the command on (`command_topic` not empty)
     /// and the twist read from ROS 2 as `twist_type = "twist"`.
@@ -243,7 +235,8 @@ impl Ros2Config {
         twist_from_ros2
             && self.twist_type == TwistType::Twist
             && !self.command_topic.is_empty()
-            && self.resolved(&self.command_topic) == self.resolved(&self.cmd_vel_topic)
+            && qualified(&self.namespace, &self.command_topic)
+                == qualified(&self.namespace, &self.cmd_vel_topic)
     }
 
     pub(super) fn validate(&self, v: &mut Validator, key: &str) {
