@@ -50,6 +50,11 @@ pub struct Options {
     pub priority: u8,
     /// Whether to attribute stalls with tracefs (needs root).
     pub trace: bool,
+    /// Whether to run the interleaved comparison (the goal rows).
+    pub interleaved: bool,
+    /// Whether to run both loops side by side, at once on the same CPU: the test of
+    /// whose the stalls are ([`side_by_side`]).
+    pub side_by_side: bool,
 }
 
 impl Options {
@@ -62,6 +67,8 @@ impl Options {
             cpu: 1,
             priority: 80,
             trace: true,
+            interleaved: true,
+            side_by_side: true,
         }
     }
 
@@ -185,6 +192,24 @@ fn other_cpu(cpu: usize) -> usize {
 }
 
 fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<Run> {
+    let secs = Duration::from_secs(u64::from(o.run_secs()));
+    run_hapticd_while(ctx, o, scene, 0, || {
+        std::thread::sleep(secs);
+        Ok(())
+    })
+    .map(|(run, ())| run)
+}
+
+/// hapticd as [`run_hapticd`] runs it, for as long as `during` takes once the daemon
+/// is running and fed; its histogram leaves out the first and last `trim` report
+/// intervals (`telemetry.report_every`, 1 s), its start and stop.
+fn run_hapticd_while<T>(
+    ctx: &Ctx,
+    o: &Options,
+    scene: &Scene,
+    trim: usize,
+    during: impl FnOnce() -> Result<T>,
+) -> Result<(Run, T)> {
     let mut source = Source::open(SourceKind::PtyFeed { rate_hz: 20.0 }, scene)?;
     // The loop alone on its CPU, as cyclictest is; the input threads on the other.
     let settings = DaemonSettings {
@@ -200,23 +225,27 @@ fn run_hapticd(ctx: &Ctx, o: &Options, scene: &Scene) -> Result<Run> {
     ctx.facts.take_loop_line(&daemon.wait_running()?);
     let pid = daemon.pid();
     source.start()?;
-    std::thread::sleep(Duration::from_secs(u64::from(o.run_secs())));
+    let meanwhile = during();
     let (status, _) = daemon.stop()?;
     drop(source);
+    let meanwhile = meanwhile?;
     if !status.success() {
         bail!("hapticd exited with {status}");
     }
-    Ok(Run {
-        hist: crate::hgrm::merged(&hgrm, "tick_jitter")?,
-        command: format!(
-            "{} run --config CONFIG --hgrm jitter.hgrm   # rt.priority = {}, rt.rate_hz = 1000, rt.cpu = {}, rt.lock_memory = true; pty feed at 20 Hz; SIGINT after {} s",
-            ctx.hapticd.display(),
-            o.priority,
-            o.cpu,
-            o.run_secs()
-        ),
-        pid,
-    })
+    Ok((
+        Run {
+            hist: crate::hgrm::merged_trimmed(&hgrm, "tick_jitter", trim)?,
+            command: format!(
+                "{} run --config CONFIG --hgrm jitter.hgrm   # rt.priority = {}, rt.rate_hz = 1000, rt.cpu = {}, rt.lock_memory = true; pty feed at 20 Hz; SIGINT after {} s",
+                ctx.hapticd.display(),
+                o.priority,
+                o.cpu,
+                o.run_secs()
+            ),
+            pid,
+        },
+        meanwhile,
+    ))
 }
 
 fn stress(o: &Options, total_s: u32) -> Result<(Child, String)> {
@@ -394,7 +423,12 @@ fn save_stalls(side: &str, condition: &str, stalls: &[Stall]) -> Vec<String> {
         } else {
             "idle"
         };
-        let path = dir.join(format!("{side}-{tag}-{i}.trace"));
+        let mode = if condition.starts_with("side by side") {
+            "side-by-side-"
+        } else {
+            ""
+        };
+        let path = dir.join(format!("{side}-{mode}{tag}-{i}.trace"));
         let saved = std::fs::create_dir_all(&dir)
             .and_then(|()| std::fs::write(&path, s.lines.join("\n") + "\n"))
             .map(|()| format!(" (trace: {})", path.display()))
@@ -402,6 +436,176 @@ fn save_stalls(side: &str, condition: &str, stalls: &[Stall]) -> Vec<String> {
         out.push(format!("{}{saved}", s.describe()));
     }
     out
+}
+
+/// The name of a condition.
+fn condition_name(loaded: bool) -> &'static str {
+    if loaded {
+        "other core loaded by stress-ng"
+    } else {
+        "no added load"
+    }
+}
+
+/// Whether two stalls overlap in time: both loops were late at once.
+fn at_once(a: &Stall, b: &Stall) -> bool {
+    a.deadline_ns <= b.running_ns && b.deadline_ns <= a.running_ns
+}
+
+/// `count` among `samples` wake-ups of a 1 ms loop, scaled to 10 minutes.
+fn per_10_min_of(count: u64, samples: u64) -> f64 {
+    count as f64 * 600_000.0 / (samples.max(1) as f64)
+}
+
+/// Both loops at once, on the same CPU at the same priority: `o.rounds` runs in which
+/// hapticd starts and cyclictest runs `o.run_secs()` beside its loop.
+///
+/// This is the test of whose the stalls are. When the vCPU is not running, every task
+/// on it is late at the same moment, so a stall of the VM makes both loops late at
+/// once, while a stall of hapticd's own makes only its loop late. And both loops see
+/// the same guest here: if hapticd's counts exceed cyclictest's in the interleaved
+/// rounds but not side by side, the VM stalls more often while the daemon runs, for
+/// any loop on that CPU, and the difference is not in the loop's code. The two loops
+/// delay each other by their work (microseconds) when their wake-ups meet, so the
+/// percentiles here are not figures; the counts beyond 1 ms are.
+fn side_by_side(
+    ctx: &Ctx,
+    o: &Options,
+    loaded: bool,
+    trace: &mut Result<(), String>,
+    section: &mut Section,
+) -> Result<()> {
+    let condition = condition_name(loaded);
+    let load_before = crate::machine::loadavg();
+    let mut stressor = None;
+    if loaded {
+        let total = o.rounds * (o.run_secs() + 15) + 30;
+        let (child, cmd) = stress(o, total)?;
+        section.commands.push(cmd);
+        stressor = Some(child);
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    let (mut ours, mut reference) = (stats::histogram(), stats::histogram());
+    let mut stalls: Vec<Stall> = Vec::new();
+    let result = (|| -> Result<()> {
+        for round in 0..o.rounds {
+            let scene = Scene::new("jitter", &ctx.hapticd)?;
+            crate::progress(format!(
+                "jitter side by side ({condition}): round {}/{}, hapticd and cyclictest {} s",
+                round + 1,
+                o.rounds,
+                o.run_secs()
+            ));
+            let capture = match trace {
+                Ok(()) => match Capture::start(o.cpu, other_cpu(o.cpu), &TRACED, STALL_NS) {
+                    Ok(c) => Some(c),
+                    Err(e) => {
+                        *trace = Err(format!("{e:#}"));
+                        None
+                    }
+                },
+                Err(_) => None,
+            };
+            let (h, c) = run_hapticd_while(ctx, o, &scene, 1, || run_cyclictest(o, &scene))?;
+            if let Some(capture) = capture {
+                // Every process's stalls: both loops are measured.
+                match capture.finish(None) {
+                    Ok(r) => stalls.extend(r.stalls),
+                    Err(e) => *trace = Err(format!("{e:#}")),
+                }
+            }
+            ours.add(&h.hist).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            reference
+                .add(&c.hist)
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        }
+        Ok(())
+    })();
+    if let Some(mut s) = stressor {
+        let _ = s.kill();
+        let _ = s.wait();
+    }
+    result?;
+    let place = format!("side by side on CPU {}, {condition}", o.cpu);
+    for ms in LATE_MS {
+        let (n, m) = (later_than(&ours, ms), later_than(&reference, ms));
+        let (x, y) = (
+            per_10_min_of(n, ours.len()),
+            per_10_min_of(m, reference.len()),
+        );
+        section.rows.push(Row::new(
+            format!("ticks later than {ms} ms per 10 min, {place}"),
+            format!("{x:.1} ({n} of {})", ours.len()),
+            format!("cyclictest {y:.1} ({m} of {})", reference.len()),
+            times(ratio(x, y)),
+            "≤ 1.5× cyclictest",
+            count_met(x, y),
+            "",
+        ));
+    }
+    let (mine, theirs): (Vec<&Stall>, Vec<&Stall>) =
+        stalls.iter().partition(|s| s.comm == TRACED[0]);
+    if trace.is_ok() {
+        let shared = |a: &[&Stall], b: &[&Stall]| {
+            a.iter().filter(|s| b.iter().any(|t| at_once(s, t))).count()
+        };
+        let (alone_mine, alone_theirs): (Vec<&Stall>, Vec<&Stall>) = (
+            mine.iter()
+                .copied()
+                .filter(|s| !theirs.iter().any(|t| at_once(s, t)))
+                .collect(),
+            theirs
+                .iter()
+                .copied()
+                .filter(|s| !mine.iter().any(|t| at_once(s, t)))
+                .collect(),
+        );
+        let owned = |v: &[&Stall]| v.iter().map(|s| (*s).clone()).collect::<Vec<Stall>>();
+        section.rows.push(Row::info(
+            format!("stalls over 5 ms the other loop had at the same moment, {place}"),
+            format!("{} of {}", shared(&mine, &theirs), mine.len()),
+            format!("cyclictest {} of {}", shared(&theirs, &mine), theirs.len()),
+            "—",
+        ));
+        section.rows.push(Row::info(
+            format!("stalls over 5 ms by class, {place}"),
+            format!("{} (of {})", by_class(&owned(&mine)), mine.len()),
+            format!(
+                "cyclictest {} (of {})",
+                by_class(&owned(&theirs)),
+                theirs.len()
+            ),
+            "—",
+        ));
+        section.notes.push(format!(
+            "{place}: {} rounds of {} s, each a tracefs capture of CPU {} watching both loops. \
+             hapticd {} ticks (its first and last second, the daemon's start and stop, left \
+             out), cyclictest {} loops. Of hapticd's {} stalls over 5 ms, {} came \
+             when cyclictest was late too; of cyclictest's {}, {}. Load average {load_before} \
+             before, {} after.",
+            o.rounds,
+            o.run_secs(),
+            o.cpu,
+            ours.len(),
+            reference.len(),
+            mine.len(),
+            mine.len() - alone_mine.len(),
+            theirs.len(),
+            theirs.len() - alone_theirs.len(),
+            crate::machine::loadavg(),
+        ));
+        let side_place = format!("{place}, only this loop late");
+        for (side, alone) in [("hapticd", &alone_mine), ("cyclictest", &alone_theirs)] {
+            section
+                .notes
+                .extend(stall_notes(side, &side_place, &owned(alone)));
+        }
+    } else if let Err(e) = trace {
+        section
+            .notes
+            .push(format!("{place}: no tracefs capture ({e})"));
+    }
+    Ok(())
 }
 
 /// Runs both conditions.
@@ -437,12 +641,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
     } else {
         Err("turned off".into())
     };
-    for loaded in [false, true] {
-        let condition = if loaded {
-            "other core loaded by stress-ng"
-        } else {
-            "no added load"
-        };
+    let interleaved: &[bool] = if o.interleaved { &[false, true] } else { &[] };
+    for &loaded in interleaved {
+        let condition = condition_name(loaded);
         let load_before = crate::machine::loadavg();
         let mut stressor = None;
         if loaded {
@@ -600,39 +801,46 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             }
         }
     }
-    section.notes.insert(
-        0,
-        format!(
-            "A B A B: {} rounds of cyclictest then hapticd, {} s each, per condition ({} s per side \
-             and condition; counts are scaled to 10 minutes). Both at \
-             SCHED_FIFO priority {}, 1 ms interval, clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, \
-             mlockall, the measuring thread pinned to CPU {}. hapticd runs the whole daemon (fed by \
-             the pty at 20 Hz with a twist, publishing every tick), its input threads pinned to \
-             CPU {} (`rt.input_cpu`) so the loop has its CPU to itself as cyclictest does; \
-             cyclictest only sleeps and measures. cyclictest runs with `--default-system`, so it does not hold \
-             /dev/cpu_dma_latency at 0 for itself, and both see the same power management. \
-             cyclictest reports whole µs (truncated): its buckets are taken at their middle (+0.5 µs). \
-             Stalls: a tracefs instance on CPU {} (sched_switch, sched_wakeup, hard and soft irqs, \
-             the local timer, irq_work and IPI vectors, hrtimer_start; trace clock mono; \
-             record-tgid) runs beside each run, with the CPU's `/proc/stat` steal read every 2 ms; \
-             a wake-up of the process under test more than 5 ms after its deadline is the VM's when \
-             the guest held the CPU for less than a fifth of the gap: the CPU idle and the trace \
-             silent, or an interrupt handler running longer than {:.0} ms (Linux handlers run in \
-             microseconds: the vCPU was not running inside it). Else it is the class that held \
-             the CPU longest after the wake-up: \"ours\" (a thread of the process under test), \
-             \"harness\" (a thread of this benchmark), \"other\" (any other task, or short \
-             handlers). The steal counter's advance around each stall is kept with it as \
-             corroboration; in 10 ms ticks it cannot decide a 5 ms stall alone. {pin_note}",
-            o.rounds,
-            o.run_secs(),
-            o.measured_secs(),
-            o.priority,
-            o.cpu,
-            other_cpu(o.cpu),
-            o.cpu,
-            crate::trace::HANDLER_VM_NS as f64 / 1e6,
-        ),
-    );
+    if o.interleaved {
+        section.notes.insert(
+            0,
+            format!(
+                "A B A B: {} rounds of cyclictest then hapticd, {} s each, per condition ({} s per side \
+                 and condition; counts are scaled to 10 minutes). Both at \
+                 SCHED_FIFO priority {}, 1 ms interval, clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, \
+                 mlockall, the measuring thread pinned to CPU {}. hapticd runs the whole daemon (fed by \
+                 the pty at 20 Hz with a twist, publishing every tick), its input threads pinned to \
+                 CPU {} (`rt.input_cpu`) so the loop has its CPU to itself as cyclictest does; \
+                 cyclictest only sleeps and measures. cyclictest runs with `--default-system`, so it does not hold \
+                 /dev/cpu_dma_latency at 0 for itself, and both see the same power management. \
+                 cyclictest reports whole µs (truncated): its buckets are taken at their middle (+0.5 µs). \
+                 Stalls: a tracefs instance on CPU {} (sched_switch, sched_wakeup, hard and soft irqs, \
+                 the local timer, irq_work and IPI vectors, hrtimer_start; trace clock mono; \
+                 record-tgid) runs beside each run, with the CPU's `/proc/stat` steal read every 2 ms; \
+                 a wake-up of the process under test more than 5 ms after its deadline is the VM's when \
+                 the guest held the CPU for less than a fifth of the gap: the CPU idle and the trace \
+                 silent, or an interrupt handler running longer than {:.0} ms (Linux handlers run in \
+                 microseconds: the vCPU was not running inside it). Else it is the class that held \
+                 the CPU longest after the wake-up: \"ours\" (a thread of the process under test), \
+                 \"harness\" (a thread of this benchmark), \"other\" (any other task, or short \
+                 handlers). The steal counter's advance around each stall is kept with it as \
+                 corroboration; in 10 ms ticks it cannot decide a 5 ms stall alone. {pin_note}",
+                o.rounds,
+                o.run_secs(),
+                o.measured_secs(),
+                o.priority,
+                o.cpu,
+                other_cpu(o.cpu),
+                o.cpu,
+                crate::trace::HANDLER_VM_NS as f64 / 1e6,
+            ),
+        );
+    }
+    if o.side_by_side {
+        for loaded in [false, true] {
+            side_by_side(ctx, &o, loaded, &mut trace, &mut section)?;
+        }
+    }
     Ok(section)
 }
 
@@ -670,6 +878,25 @@ mod tests {
             on_cpu_at_deadline: "idle".into(),
             lines: Vec::new(),
         }
+    }
+
+    #[test]
+    fn side_by_side_stalls_meet_when_their_gaps_overlap() {
+        let at = |deadline_ms: u64, late_ms: u64| Stall {
+            deadline_ns: deadline_ms * 1_000_000,
+            running_ns: (deadline_ms + late_ms) * 1_000_000,
+            ..stall(Class::Vm, None)
+        };
+        // cyclictest's deadline inside hapticd's gap, and the other way round.
+        assert!(at_once(&at(100, 6), &at(103, 7)));
+        assert!(at_once(&at(103, 7), &at(100, 6)));
+        // One gap inside the other.
+        assert!(at_once(&at(100, 20), &at(105, 6)));
+        // Apart by a millisecond.
+        assert!(!at_once(&at(100, 6), &at(107, 6)));
+        // Counts per 10 minutes of a 1 ms loop, from its own number of wake-ups.
+        assert_eq!(per_10_min_of(3, 60_000), 30.0);
+        assert_eq!(per_10_min_of(0, 0), 0.0);
     }
 
     #[test]

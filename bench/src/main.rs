@@ -36,6 +36,10 @@ struct Cli {
     /// (idle, loaded), in 10 rounds (2 with --quick); default 600, or 20 with --quick.
     #[arg(long, global = true)]
     jitter_secs: Option<u32>,
+    /// Only one part of the jitter benchmark: `interleaved` (A B A B, the goal rows) or
+    /// `side-by-side` (both loops at once on one CPU: whose the stalls are).
+    #[arg(long, global = true, value_enum)]
+    jitter_only: Option<JitterPart>,
     /// Seconds of the soak (default 600, or 60 with --quick).
     #[arg(long, global = true)]
     soak_secs: Option<f64>,
@@ -48,6 +52,13 @@ struct Cli {
     /// Where `all` writes its report (default: BENCHMARKS.md at the repository root).
     #[arg(long, global = true)]
     out: Option<PathBuf>,
+}
+
+/// A part of the jitter benchmark.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum JitterPart {
+    Interleaved,
+    SideBySide,
 }
 
 #[derive(Subcommand)]
@@ -279,6 +290,7 @@ fn main() -> ExitCode {
     let soak_secs = cli.soak_secs.unwrap_or(if quick { 60.0 } else { 600.0 });
     let fuzz_streams = cli.fuzz_streams.unwrap_or(10_000_000);
     let jitter_secs = cli.jitter_secs;
+    let jitter_only = cli.jitter_only;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let command = format!("cargo run -p hapticd-bench --release -- {}", args.join(" "));
     let started = Instant::now();
@@ -290,7 +302,12 @@ fn main() -> ExitCode {
     let benches: Vec<Bench> = vec![
         (
             "jitter",
-            Box::new(|c: &Ctx| jitter::run(c, jitter::Options::new(quick, jitter_secs))),
+            Box::new(|c: &Ctx| {
+                let mut o = jitter::Options::new(quick, jitter_secs);
+                o.interleaved = jitter_only != Some(JitterPart::SideBySide);
+                o.side_by_side = jitter_only != Some(JitterPart::Interleaved);
+                jitter::run(c, o)
+            }),
         ),
         (
             "latency",

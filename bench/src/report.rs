@@ -265,6 +265,10 @@ pub fn render(run: &RunInfo, facts: &Facts, sections: &[Section]) -> String {
     );
     let _ = writeln!(
         t,
+        "cargo run -p hapticd-bench --release -- jitter --jitter-only side-by-side    # both loops at once on one CPU"
+    );
+    let _ = writeln!(
+        t,
         "cargo run -p hapticd-bench --release -- fuzz --fuzz-streams 10000000"
     );
     let _ = writeln!(
