@@ -78,13 +78,17 @@ pub struct Pipeline {
     decoder: Decoder,
     stage: PerceptionStage,
     bytes: Vec<u8>,
+    /// The frame in `bytes`, counted from 1; its sequence number and stamp follow it.
+    seq: u32,
     now_ns: u64,
 }
 
 /// The wire bytes of a RANGE frame of the cluttered room ([`crate::cluttered_frame`]),
-/// all twelve sensors in one group.
-pub fn cluttered_wire_frame(seq: u16) -> Vec<u8> {
-    let mut f = RangeFrame::new(seq, u32::from(seq).wrapping_mul(49_000), 0, GroupCount::One);
+/// all twelve sensors in one group: frame `n` of the stream, its firmware stamp `n`
+/// frame intervals after the firmware's start (wrapping as the u32 µs clock does).
+pub fn cluttered_wire_frame(n: u32) -> Vec<u8> {
+    let stamp_us = n.wrapping_mul((FRAME_NS / 1_000) as u32);
+    let mut f = RangeFrame::new(n as u16, stamp_us, 0, GroupCount::One);
     for (i, r) in CLUTTERED_RANGES_M.iter().enumerate() {
         let _ = f.set_reading(i as u8 + 1, range_m_to_pulse_us(*r), true);
     }
@@ -107,8 +111,18 @@ impl Pipeline {
             decoder: Decoder::new(),
             stage,
             bytes: cluttered_wire_frame(1),
+            seq: 1,
             now_ns,
         }
+    }
+
+    /// Encodes the next frame: the next sequence number, its firmware stamp 49 ms
+    /// later, as the ring's clock sends them, so the map's readings age and decay as
+    /// in the daemon. Not part of the per-frame work: the timed loops call it between
+    /// frames, outside the timing.
+    pub fn advance(&mut self) {
+        self.seq = self.seq.wrapping_add(1);
+        self.bytes = cluttered_wire_frame(self.seq);
     }
 
     /// One frame: its bytes decoded, taken and judged 50 ms after the last; returns
@@ -185,13 +199,16 @@ fn frames_per_second(combo: Combo, secs: f64) -> f64 {
     let mut p = Pipeline::new(combo);
     for _ in 0..1000 {
         black_box(p.frame());
+        p.advance();
     }
     let (mut n, mut ran_ns) = (0u64, 0u64);
     while (ran_ns as f64) < secs * 1e9 {
         let start = monotonic_ns();
         loop {
+            // The next frame's encoding counts here too (about a microsecond).
             for _ in 0..256 {
                 black_box(p.frame());
+                p.advance();
             }
             n += 256;
             let now = monotonic_ns();
@@ -286,6 +303,7 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
                 black_box(p.frame());
                 let t1 = monotonic_ns();
                 stats::record(h, t1 - t0);
+                p.advance();
                 if t1 - start >= STRETCH_NS {
                     std::thread::sleep(REST);
                     start = monotonic_ns();
