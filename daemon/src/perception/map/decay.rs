@@ -1,30 +1,64 @@
-//! The map's decay towards unknown, `exp(−age / decay)`, remembered per age.
+//! The map's decay towards unknown, `exp(−age / decay)`, as one multiplication per cell.
 //!
-//! A cell's age is the time since the reading that last touched it, and the cells that
-//! one reading meets were last touched by a handful of earlier readings: a few ages,
-//! met thousands of times a frame. So the factor of each age is kept in a small
-//! direct-mapped table and computed only on a miss. The factor of an age is always the
-//! same expression of it, so the map reads exactly as it did with an `exp` per cell.
+//! A cell's age is the time since the reading that last touched it, and every reading
+//! has its own echo time: the cells one reading meets were last touched by a hundred or
+//! more earlier readings, so their ages are all different, and an `exp` per age was
+//! most of a frame's cost. So a cell keeps, instead of the time t_c of its last
+//! evidence, its **weight** w_c = exp((t_c − E)/τ) against an epoch E, and the factor
+//! of its age at t is
+//!
+//! ```text
+//! exp(−(t − t_c)/τ) = w_c · exp(−(t − E)/τ)
+//! ```
+//!
+//! where exp(−(t − E)/τ) is taken once per reading, or once per look at the map, and
+//! the factor is capped at 1 (a reading placed before a cell's last evidence does not
+//! make it younger). A later evidence has the larger weight, so a cell's newest evidence
+//! is the largest of the weights it was given. The weights are `f32`, so the factor is
+//! exact to about 1e−7 of itself. The epoch moves up to the newest reading whenever that
+//! is [`REBASE`] time constants past it, scaling every weight by the same factor, so a
+//! weight stays within `e^±REBASE`, well inside `f32`'s range; a weight that underflows
+//! to 0 is evidence decayed below any threshold.
 
-/// Entries of the table (a power of two).
-const SLOTS: usize = 64;
+/// Time constants between two moves of the epoch.
+const REBASE: f64 = 30.0;
 
-/// The decay factors of the ages met lately.
-#[derive(Debug, Clone, PartialEq)]
+/// The largest exponent taken (`f32` reaches e^88): a look long before the epoch (a
+/// clock that went back) reads every cell as new rather than overflowing.
+const MAX_EXPONENT: f64 = 80.0;
+
+/// The decay's time constant and epoch.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Decay {
     decay_ns: f64,
-    ages: [u64; SLOTS],
-    factors: [f32; SLOTS],
+    epoch_ns: u64,
+}
+
+/// The decay as seen at one moment: the factor of any cell's weight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Look {
+    /// exp(−(t − E)/τ).
+    inverse: f32,
+}
+
+impl Look {
+    /// `exp(−age / decay)` of a cell of weight `w`, at most 1.
+    pub fn factor(self, w: f32) -> f32 {
+        (w * self.inverse).min(1.0)
+    }
+
+    /// Log-odds `l` of a cell of weight `w`, decayed to this moment.
+    pub fn apply(self, l: f32, w: f32) -> f32 {
+        l * self.factor(w)
+    }
 }
 
 impl Decay {
-    /// The decay of time constant `decay_ns` (ns, > 0).
+    /// The decay of time constant `decay_ns` (ns, > 0), its epoch at time 0.
     pub fn new(decay_ns: f64) -> Self {
-        // Age 0 has factor exp(−0) = 1 exactly: every entry starts true.
         Self {
             decay_ns,
-            ages: [0; SLOTS],
-            factors: [1.0; SLOTS],
+            epoch_ns: 0,
         }
     }
 
@@ -33,40 +67,46 @@ impl Decay {
         self.decay_ns
     }
 
-    /// `exp(−age / decay)`, computed.
-    pub fn compute(&self, age_ns: u64) -> f32 {
-        let age = age_ns as f64;
-        (-age / self.decay_ns).exp() as f32
+    /// (t − E)/τ.
+    fn exponent(&self, t_ns: u64) -> f64 {
+        (i128::from(t_ns) - i128::from(self.epoch_ns)) as f64 / self.decay_ns
     }
 
-    /// `exp(−age / decay)`, from the table when the age was met lately.
-    pub fn factor(&mut self, age_ns: u64) -> f32 {
-        // Fibonacci hashing: ages differ in their low and middle bits.
-        let i =
-            (age_ns.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - SLOTS.trailing_zeros())) as usize;
-        if self.ages[i] != age_ns {
-            self.ages[i] = age_ns;
-            self.factors[i] = self.compute(age_ns);
-        }
-        self.factors[i]
+    /// The weight of evidence taken at `t_ns`: exp((t − E)/τ).
+    pub fn weight(&self, t_ns: u64) -> f32 {
+        self.exponent(t_ns).min(MAX_EXPONENT).exp() as f32
     }
 
-    /// Log-odds `l` after `age_ns`: `l · exp(−age / decay)`. A zero log-odds and a zero
-    /// age need no factor (the product would be `l` itself).
-    pub fn apply(&mut self, l: f32, age_ns: u64) -> f32 {
-        if l == 0.0 || age_ns == 0 {
-            l
-        } else {
-            l * self.factor(age_ns)
+    /// The decay as seen at `now_ns`.
+    pub fn look(&self, now_ns: u64) -> Look {
+        Look {
+            inverse: (-self.exponent(now_ns)).min(MAX_EXPONENT).exp() as f32,
         }
     }
 
-    /// [`Self::apply`] without the table, for readers that cannot update it.
-    pub fn apply_computed(&self, l: f32, age_ns: u64) -> f32 {
-        if l == 0.0 || age_ns == 0 {
-            l
-        } else {
-            l * self.compute(age_ns)
+    /// Before evidence taken at `t_ns` is weighed: when `t_ns` is [`REBASE`] time
+    /// constants past the epoch, the epoch moves to it and every weight in `weights` is
+    /// scaled to the new epoch.
+    pub fn rebase<'a>(&mut self, t_ns: u64, weights: impl Iterator<Item = &'a mut f32>) {
+        if self.exponent(t_ns) < REBASE {
+            return;
+        }
+        let scale = self.look(t_ns).inverse;
+        self.epoch_ns = t_ns;
+        for w in weights {
+            *w *= scale;
+        }
+    }
+
+    /// Takes a new time constant, re-expressing every weight in `weights` (the ages they
+    /// tell are kept: w' = w^(τ/τ')).
+    pub fn retime<'a>(&mut self, decay_ns: f64, weights: impl Iterator<Item = &'a mut f32>) {
+        let power = (self.decay_ns / decay_ns) as f32;
+        self.decay_ns = decay_ns;
+        for w in weights {
+            if *w > 0.0 {
+                *w = w.powf(power);
+            }
         }
     }
 }
@@ -75,37 +115,81 @@ impl Decay {
 mod tests {
     use super::*;
 
-    #[test]
-    fn remembered_factors_are_the_computed_ones_bit_for_bit() {
-        let mut d = Decay::new(2e9);
-        let mut x = 12_345u64;
-        for i in 0..20_000u64 {
-            // Ages that repeat, and ages that collide in the table.
-            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            let age = if i % 3 == 0 {
-                (x >> 40) * 1_000
-            } else {
-                (i % 17) * 49_000_000
-            };
-            assert_eq!(
-                d.factor(age).to_bits(),
-                d.compute(age).to_bits(),
-                "age {age}"
-            );
-            for l in [0.0f32, -0.0, 0.8, -1.7, 3.0] {
-                let plain = l * d.compute(age);
-                assert_eq!(d.apply(l, age).to_bits(), plain.to_bits());
-                assert_eq!(d.apply_computed(l, age).to_bits(), plain.to_bits());
-            }
-        }
-        assert_eq!(d.factor(0), 1.0);
+    const TAU: f64 = 2e9;
+
+    /// The factor of evidence of `then_ns`, seen at `now_ns`, with the decay rebased
+    /// to `then_ns` as the map would be.
+    fn factor(d: &mut Decay, then_ns: u64, now_ns: u64) -> f32 {
+        let mut w = [d.weight(then_ns)];
+        d.rebase(then_ns, w.iter_mut());
+        d.look(now_ns).factor(d.weight(then_ns).max(w[0]))
     }
 
     #[test]
-    fn evidence_halves_in_decay_times_ln_2() {
-        let d = Decay::new(2e9);
-        let half = (2e9 * std::f64::consts::LN_2) as u64;
-        assert!((d.compute(half) - 0.5).abs() < 1e-6);
-        assert_eq!(d.compute(u64::MAX), 0.0);
+    fn the_factor_is_the_exponential_of_the_age() {
+        let mut d = Decay::new(TAU);
+        let mut x = 12_345u64;
+        let mut then = 0u64;
+        for _ in 0..20_000 {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            // Readings 0–100 ms apart, looked at up to 10 s later: a day's worth.
+            then += (x >> 44) % 100_000_000;
+            let age = (x >> 20) % 10_000_000_000;
+            let got = f64::from(factor(&mut d, then, then + age));
+            let want = (-(age as f64) / TAU).exp();
+            assert!(
+                (got - want).abs() <= 1e-6 * want + 1e-30,
+                "age {age}: {got} against {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_reading_placed_before_the_last_evidence_does_not_make_it_younger() {
+        let d = Decay::new(TAU);
+        let w = d.weight(5_000_000_000);
+        assert_eq!(d.look(4_000_000_000).factor(w), 1.0);
+        assert_eq!(d.look(5_000_000_000).factor(w), 1.0);
+    }
+
+    #[test]
+    fn rebasing_keeps_every_age() {
+        let mut d = Decay::new(TAU);
+        let times = [1_000_000_000u64, 30_000_000_000, 59_000_000_000];
+        let mut weights = times.map(|t| d.weight(t));
+        let later = 61_000_000_000;
+        let before: Vec<f32> = weights.iter().map(|&w| d.look(later).factor(w)).collect();
+        d.rebase(later, weights.iter_mut());
+        assert_eq!(d.epoch_ns, later, "61 s is past 30 time constants of 2 s");
+        for (i, &w) in weights.iter().enumerate() {
+            let after = d.look(later).factor(w);
+            assert!((after - before[i]).abs() <= 1e-6 * before[i] + 1e-30);
+        }
+        // Evidence of 60 s ago is gone; of 2 s ago, e^−1 of it is left.
+        assert!(weights[0] < 1e-12);
+        assert!((d.look(later).factor(weights[2]) - (-1.0f32).exp()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_new_time_constant_keeps_the_ages() {
+        let mut d = Decay::new(TAU);
+        let mut weights = [d.weight(3_000_000_000), 0.0];
+        d.retime(4e9, weights.iter_mut());
+        // 1 s old at 4 s, now with τ = 4 s.
+        let f = d.look(4_000_000_000).factor(weights[0]);
+        assert!((f - (-0.25f32).exp()).abs() < 1e-6, "{f}");
+        assert_eq!(weights[1], 0.0);
+    }
+
+    #[test]
+    fn evidence_halves_in_decay_times_ln_2_and_a_clock_gone_back_reads_new() {
+        let d = Decay::new(TAU);
+        let half = (TAU * std::f64::consts::LN_2) as u64;
+        assert!((d.look(half).factor(d.weight(0)) - 0.5).abs() < 1e-6);
+        assert_eq!(d.look(u64::MAX).factor(d.weight(0)), 0.0);
+        // Looked at before its own time: capped at 1, and no overflow to NaN.
+        let w = d.weight(0);
+        assert_eq!(d.look(0).apply(2.0, w), 2.0);
+        assert_eq!(d.look(0).apply(0.0, 0.0), 0.0);
     }
 }

@@ -25,15 +25,18 @@
 //! world cell it holds, so a cell that scrolled out and in again starts unknown, and
 //! nothing is ever resampled. Storage is allocated once.
 //!
-//! Decay is lazy: a cell keeps its log-odds and the time of its last evidence and is
-//! read as `l · exp(−age / decay)`. A cell never seen is unknown, not free.
+//! Decay is lazy: a cell keeps its log-odds and the weight of its last evidence, which
+//! tells its age, and is read as `l · exp(−age / decay)` ([`decay`]: one multiplication
+//! per cell, one `exp` per reading). A cell never seen is unknown, not free.
 //!
-//! The cost per frame (SPEC §14: ≤ 250 µs for 12 readings) is kept down without
-//! changing a bit of what is computed: the arcs' directions and angle weights are
-//! tabled per point count ([`arcs`]), the decay factors per age ([`decay`]), a cell's
-//! storage slot is found from the window's centre without a division, and the cells'
-//! log-odds lie apart from the rest, so the threat's scan over the window reads a
-//! dense array of `f32` and looks further only at the cells above the threshold.
+//! The cost per frame (SPEC §14: ≤ 250 µs for 12 readings) is kept down: the arcs'
+//! directions and angle weights are tabled per point count ([`arcs`]); the decay costs
+//! a multiplication per cell; a swept point's cell is found by one multiplication per
+//! axis, counted from the window's corner (so the window test and the floor are one
+//! range test and a truncation), and its storage slot from the window's centre without
+//! a division; and the cells' log-odds lie apart from the rest, so the threat's scan
+//! over the window reads a dense array of `f32` and looks further only at the cells
+//! above the threshold.
 //!
 //! The threat: every occupied cell that the path can reach within the horizon is
 //! judged by the collision model, and so is every unknown cell on a current reading's
@@ -52,21 +55,21 @@ use super::threat::{Obstacle, ObstacleSet, Threat, outranks};
 use crate::collision::{Assessment, SweptPath};
 use crate::config::{Config, MAX_SENSORS_IN_RING, RankBy};
 use arcs::{Arcs, SweepPoint};
-use decay::Decay;
+use decay::{Decay, Look};
 use nalgebra::{Isometry2, Point2};
 
 /// No world cell: the storage slot has never held one.
 const EMPTY: i32 = i32::MIN;
 
 /// One cell of the grid but its log-odds (which lie in their own array, at the same
-/// slot, at `stamp_ns`).
+/// slot, as of its last evidence).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Cell {
     /// World cell this slot holds.
     ix: i32,
     iy: i32,
-    /// Time of the last evidence (ns).
-    stamp_ns: u64,
+    /// The weight of the last evidence, which tells its age ([`decay`]).
+    weight: f32,
     /// The sensor whose reading last raised the cell.
     sensor: u8,
     /// The reading that last touched the cell, so one reading counts once per cell.
@@ -76,7 +79,7 @@ struct Cell {
 const UNSEEN: Cell = Cell {
     ix: EMPTY,
     iy: EMPTY,
-    stamp_ns: 0,
+    weight: 0.0,
     sensor: 0,
     tag: 0,
 };
@@ -135,6 +138,8 @@ struct Placed {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Params {
     resolution: f64,
+    /// 1 / `resolution`: cells per metre.
+    per_metre: f64,
     occupied: f64,
     free: f64,
     min: f32,
@@ -157,6 +162,7 @@ impl Params {
         let s = &config.sonar;
         Self {
             resolution: m.resolution,
+            per_metre: 1.0 / m.resolution,
             occupied: m.occupied_evidence,
             free: m.free_evidence,
             min: m.min_log_odds as f32,
@@ -222,7 +228,7 @@ pub struct EvidenceMap {
     side: usize,
     half: i32,
     cells: Vec<Cell>,
-    /// Each slot's log-odds at its cell's `stamp_ns`.
+    /// Each slot's log-odds as of its cell's last evidence.
     odds: Vec<f32>,
     tag: u32,
     arcs: Arcs,
@@ -267,7 +273,10 @@ impl EvidenceMap {
                 self.arcs = arcs_of(&params);
             }
             if params.decay_ns != self.decay.decay_ns() {
-                self.decay = Decay::new(params.decay_ns);
+                self.decay.retime(
+                    params.decay_ns,
+                    self.cells.iter_mut().map(|c| &mut c.weight),
+                );
             }
             self.params = params;
         }
@@ -275,8 +284,8 @@ impl EvidenceMap {
 
     /// The world cell of a point of the odometry frame.
     fn cell_of(&self, p: Point2<f64>) -> (i32, i32) {
-        let r = self.params.resolution;
-        (floor_i32(p.x / r), floor_i32(p.y / r))
+        let k = self.params.per_metre;
+        (floor_i32(p.x * k), floor_i32(p.y * k))
     }
 
     fn slot(&self, ix: i32, iy: i32) -> usize {
@@ -298,8 +307,9 @@ impl EvidenceMap {
 
     /// A slot's log-odds at `now_ns`, decayed towards unknown.
     fn log_odds_at(&self, slot: usize, now_ns: u64) -> f32 {
-        let age = now_ns.saturating_sub(self.cells[slot].stamp_ns);
-        self.decay.apply_computed(self.odds[slot], age)
+        self.decay
+            .look(now_ns)
+            .apply(self.odds[slot], self.cells[slot].weight)
     }
 
     /// Log-odds of a point of the odometry frame at `now_ns`; 0 (unknown) if never seen.
@@ -313,8 +323,8 @@ impl EvidenceMap {
     }
 
     /// [`Self::log_odds`] in `window` (the window around [`Self::centre`]), with the
-    /// decay factors remembered.
-    fn log_odds_in(&mut self, window: &Window, p: Point2<f64>, now_ns: u64) -> f32 {
+    /// decay as seen then.
+    fn log_odds_in(&self, window: &Window, p: Point2<f64>, look: Look) -> f32 {
         let (ix, iy) = self.cell_of(p);
         if !self.in_window(window.centre, ix, iy) {
             return 0.0;
@@ -324,8 +334,7 @@ impl EvidenceMap {
         if c.ix != ix || c.iy != iy {
             return 0.0;
         }
-        let age = now_ns.saturating_sub(c.stamp_ns);
-        self.decay.apply(self.odds[slot], age)
+        look.apply(self.odds[slot], c.weight)
     }
 
     /// Takes one reading of `sensor`: range `range_m`, echo at `stamp_ns`, the sensor
@@ -366,8 +375,19 @@ impl EvidenceMap {
         let centre = self.cell_of(platform);
         self.centre = centre;
         let window = Window::new(centre, self.side);
+        // The window's first cell, and its side, as floats: the sweep's cells are
+        // found relative to it.
+        let corner = (
+            f64::from(centre.0 - self.half),
+            f64::from(centre.1 - self.half),
+        );
+        let span = f64::from(2 * self.half + 1);
         let a = p.half_angle;
-        let moved_in = !clear && self.arc_is_free(&window, r, pose, stamp_ns);
+        self.decay
+            .rebase(stamp_ns, self.cells.iter_mut().map(|c| &mut c.weight));
+        let weight = self.decay.weight(stamp_ns);
+        let look = self.decay.look(stamp_ns);
+        let moved_in = !clear && self.arc_is_free(&window, r, pose, look);
         // From the band inwards, so a cell on the band takes the band's evidence.
         let step = p.resolution;
         // Both are only read below, while the cells are written.
@@ -398,17 +418,22 @@ impl EvidenceMap {
                     p.free * gamma * w
                 };
                 let q = pose * local;
-                let (ix, iy) = self.cell_of(q);
-                if !self.in_window(centre, ix, iy) {
+                // The cell counted from the window's corner: in the window iff both
+                // lie in [0, span) (a NaN in neither), and then truncation is the floor.
+                let u = (q.x * p.per_metre - corner.0, q.y * p.per_metre - corner.1);
+                if !(u.0 >= 0.0 && u.0 < span && u.1 >= 0.0 && u.1 < span) {
                     continue;
                 }
+                let (ix, iy) = (
+                    u.0 as i32 + centre.0 - self.half,
+                    u.1 as i32 + centre.1 - self.half,
+                );
                 let slot = window.slot(ix, iy);
                 self.add(
                     slot,
-                    ix,
-                    iy,
+                    (ix, iy),
                     delta as f32,
-                    stamp_ns,
+                    (weight, look),
                     sensor,
                     moved_in && on_band,
                 );
@@ -420,28 +445,28 @@ impl EvidenceMap {
     }
 
     /// Whether every point of the arc at range `r` of a sensor at `pose` inside the
-    /// cone is free at `now_ns`; `window` is the one around [`Self::centre`].
-    fn arc_is_free(&mut self, window: &Window, r: f64, pose: &Isometry2<f64>, now_ns: u64) -> bool {
+    /// cone is free, as the decay is seen in `look`; `window` is the one around
+    /// [`Self::centre`].
+    fn arc_is_free(&self, window: &Window, r: f64, pose: &Isometry2<f64>, look: Look) -> bool {
         let a = self.params.half_angle;
         let n = ((2.0 * a * r / self.params.resolution).ceil() as usize).max(1) + 1;
         // The ends have no weight in the model; they are not part of the echo's arc.
         (1..n - 1).all(|k| {
             let (s, c) = self.arcs.direct(n, k);
-            self.log_odds_in(window, pose * Point2::new(r * c, r * s), now_ns)
+            self.log_odds_in(window, pose * Point2::new(r * c, r * s), look)
                 <= self.params.free_threshold
         })
     }
 
-    /// Adds evidence to world cell `(ix, iy)` at storage `slot`, once per reading;
-    /// `unfree` first takes a free cell back to unknown.
-    #[allow(clippy::too_many_arguments)]
+    /// Adds evidence to world cell `(ix, iy)` at storage `slot`, once per reading: the
+    /// reading's evidence `delta`, its weight and the decay as seen at its time; `unfree`
+    /// first takes a free cell back to unknown.
     fn add(
         &mut self,
         slot: usize,
-        ix: i32,
-        iy: i32,
+        (ix, iy): (i32, i32),
         delta: f32,
-        stamp_ns: u64,
+        (weight, look): (f32, Look),
         sensor: u8,
         unfree: bool,
     ) {
@@ -455,13 +480,12 @@ impl EvidenceMap {
         if c.tag == tag {
             return;
         }
-        let age = stamp_ns.saturating_sub(c.stamp_ns);
-        let mut decayed = self.decay.apply(self.odds[slot], age);
+        let mut decayed = look.apply(self.odds[slot], c.weight);
         if unfree {
             decayed = decayed.max(0.0);
         }
         self.odds[slot] = (decayed + delta).clamp(min, max);
-        c.stamp_ns = c.stamp_ns.max(stamp_ns);
+        c.weight = c.weight.max(weight);
         c.tag = tag;
         if delta > 0.0 {
             c.sensor = sensor;
@@ -516,6 +540,7 @@ impl EvidenceMap {
         // log-odds reach the threshold (decay only lowers them), and only then is it
         // checked to be the world cell it should be.
         let scan = Window::new(centre, self.side);
+        let look = self.decay.look(now_ns);
         let first_column = scan.wrap(scan.home.1, -k);
         let span = (2 * k + 1) as usize;
         // A row's slots from the first column wrap at the side: at most two runs,
@@ -544,8 +569,7 @@ impl EvidenceMap {
                     if c.ix != ix || c.iy != iy {
                         continue;
                     }
-                    let age = now_ns.saturating_sub(c.stamp_ns);
-                    if self.decay.apply(l, age) < p.occupied_threshold {
+                    if look.apply(l, c.weight) < p.occupied_threshold {
                         continue;
                     }
                     let q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
@@ -568,7 +592,7 @@ impl EvidenceMap {
             for k in 0..n {
                 let (s, c) = self.arcs.direct(n, k);
                 let q = pl.pose * Point2::new(pl.range_m * c, pl.range_m * s);
-                let l = self.log_odds_in(&window, q, now_ns);
+                let l = self.log_odds_in(&window, q, look);
                 if l <= p.free_threshold || l >= p.occupied_threshold {
                     continue;
                 }
@@ -617,9 +641,7 @@ impl EvidenceMap {
         out.pose_y_m = platform.translation.y as f32;
         out.pose_heading_rad = platform.rotation.angle() as f32;
         out.occupied_threshold = percent(self.params.occupied_threshold);
-        // A copy of the decay's table: the factors of the ages met here are remembered
-        // for this export without changing what the map remembers.
-        let mut decay = self.decay.clone();
+        let look = self.decay.look(now_ns);
         let cells = out.cells.iter_mut();
         for (k, slot) in cells.enumerate() {
             let k = k as i32;
@@ -630,8 +652,7 @@ impl EvidenceMap {
             let (ix, iy) = (cx - half + k % n, cy - half + k / n);
             *slot = match self.get(ix, iy) {
                 Some(s) if self.odds[s] != 0.0 => {
-                    let age = now_ns.saturating_sub(self.cells[s].stamp_ns);
-                    percent(decay.apply(self.odds[s], age))
+                    percent(look.apply(self.odds[s], self.cells[s].weight))
                 }
                 _ => UNKNOWN,
             };
@@ -641,7 +662,48 @@ impl EvidenceMap {
 
 #[cfg(test)]
 mod tests {
-    use super::floor_i32;
+    use super::{EvidenceMap, floor_i32};
+    use crate::config::Config;
+    use nalgebra::{Isometry2, Point2};
+
+    const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn evidence_fades_as_exp_of_its_age_across_epochs_and_a_new_time_constant() {
+        let mut config = Config::default();
+        let tau = config.perception.map.decay;
+        let mut map = EvidenceMap::new(&config);
+        let ahead = Isometry2::identity();
+        let origin = Point2::origin();
+        let t0 = 5 * S;
+        // An echo at 2 m on the axis: the band there is occupied.
+        map.insert(1, 2.0, t0, &ahead, origin);
+        let band = Point2::new(2.02, 0.0);
+        let l0 = map.log_odds(band, t0);
+        assert!(l0 > 0.5, "{l0}");
+        let expect = |age_s: f64, tau: f64| l0 * (-age_s / tau).exp() as f32;
+        for age in [0.5, 1.0, 3.0, 7.5] {
+            let got = map.log_odds(band, t0 + (age * 1e9) as u64);
+            assert!((got - expect(age, tau)).abs() < 1e-5, "{age} s: {got}");
+        }
+        // Evidence taken 55 s in, then a reading far from it 62 s in, which moves the
+        // epoch (30 time constants): the evidence keeps its age.
+        let mut map = EvidenceMap::new(&config);
+        map.insert(1, 2.0, 55 * S, &ahead, origin);
+        let l55 = map.log_odds(band, 55 * S);
+        let behind = Isometry2::new(nalgebra::Vector2::new(0.0, 0.0), std::f64::consts::PI);
+        map.insert(2, 1.0, 62 * S, &behind, origin);
+        let got = map.log_odds(band, 63 * S);
+        let want = l55 * (-8.0 / tau).exp() as f32;
+        assert!((got / want - 1.0).abs() < 1e-4, "{got} against {want}");
+        // A new time constant keeps every cell's age: 1 s old, now read with 4 s.
+        let mut map = EvidenceMap::new(&config);
+        map.insert(1, 2.0, t0, &ahead, origin);
+        config.perception.map.decay = 4.0;
+        map.reconfigure(&config);
+        let got = map.log_odds(band, t0 + S);
+        assert!((got - expect(1.0, 4.0)).abs() < 1e-5, "{got}");
+    }
 
     #[test]
     fn floor_i32_is_the_floor_cast() {
