@@ -15,6 +15,13 @@ pub enum PerceptionMode {
     Readings,
 }
 
+/// `perception.map.unobserved_decay` by default (s): the plain decay, as if every cell
+/// were watched. `inf` keeps a thin post that fell into the blind gap before the front
+/// corners (the course's chair and smooth 3-inch dowel are no longer hit), and keeps
+/// just as well the ghost of a person who has gone while the platform stands before
+/// the gap (the course's person_steps_in is then not finished).
+const UNOBSERVED_DEFAULT: f64 = 2.0;
+
 /// `[perception.map]`: the rolling log-odds grid around the platform.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -36,8 +43,12 @@ pub struct MapConfig {
     pub occupied_threshold: f64,
     /// Log-odds at or below which a cell is free; between the two it is unknown.
     pub free_threshold: f64,
-    /// Time constant of the decay of every cell towards unknown (s).
+    /// Time constant of the decay of a watched cell towards unknown (s).
     pub decay: f64,
+    /// Time constant of the decay of a cell that no current reading covers (s, at least
+    /// `decay`; `inf`: it does not fade until a cone covers it again). A cell untouched
+    /// by any reading for `perception.stale_after` is unobserved.
+    pub unobserved_decay: f64,
     /// Width of the band of occupied evidence at the measured range (m).
     pub band: f64,
     /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
@@ -62,6 +73,7 @@ impl Default for MapConfig {
             occupied_threshold: 0.8,
             free_threshold: -0.4,
             decay: 2.0,
+            unobserved_decay: UNOBSERVED_DEFAULT,
             band: 0.1,
             reliable_range: 4.0,
             range_half_weight: 4.0,
@@ -123,6 +135,15 @@ impl MapConfig {
             );
         }
         v.positive(format!("{key}.decay"), self.decay);
+        if self.unobserved_decay.is_nan() || self.unobserved_decay < self.decay {
+            v.error(
+                format!("{key}.unobserved_decay"),
+                format!(
+                    "must be at least perception.map.decay ({}) (got {})",
+                    self.decay, self.unobserved_decay
+                ),
+            );
+        }
         v.positive(format!("{key}.band"), self.band);
         v.positive(format!("{key}.reliable_range"), self.reliable_range);
         v.positive(format!("{key}.range_half_weight"), self.range_half_weight);
@@ -167,6 +188,21 @@ mod tests {
                 "perception.map.decay",
             ]
         );
+        let forgetful = MapConfig {
+            unobserved_decay: 1.0,
+            ..MapConfig::default()
+        };
+        assert_eq!(errors(&forgetful), ["perception.map.unobserved_decay"]);
+        let nan = MapConfig {
+            unobserved_decay: f64::NAN,
+            ..MapConfig::default()
+        };
+        assert_eq!(errors(&nan), ["perception.map.unobserved_decay"]);
+        let plain = MapConfig {
+            unobserved_decay: 2.0,
+            ..MapConfig::default()
+        };
+        assert!(errors(&plain).is_empty());
         let huge = MapConfig {
             resolution: 0.01,
             size: 40.0,

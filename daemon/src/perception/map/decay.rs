@@ -19,6 +19,22 @@
 //! is [`REBASE`] time constants past it, scaling every weight by the same factor, so a
 //! weight stays within `e^±REBASE`, well inside `f32`'s range; a weight that underflows
 //! to 0 is evidence decayed below any threshold.
+//!
+//! A cell is watched while readings keep covering it: every reading whose cone covers a
+//! cell touches it, so a cell untouched for longer than `perception.stale_after` (the
+//! watch) is in no current cone: it is **unobserved** from then on, and what it holds
+//! has not been looked at again. It then fades at `perception.map.unobserved_decay`
+//! instead (by default the same as `decay`), like nav2's obstacle layer, which keeps an
+//! obstacle until a ray clears it, and the spatio-temporal voxel layer, which clears
+//! only inside the sensor's frustum. The factor of an age a is
+//!
+//! ```text
+//! exp(−min(a, watch)/τ − max(a − watch, 0)/τ_u)
+//! ```
+//!
+//! still one function of the age: with x = exp(−a/τ) and x_w = exp(−watch/τ), it is x
+//! while x ≥ x_w, and x_w · (x / x_w)^(τ/τ_u) beyond (x_w with τ_u infinite). A cone
+//! that covers the cell again adds its own evidence: free evidence clears it.
 
 /// Time constants between two moves of the epoch.
 const REBASE: f64 = 30.0;
@@ -27,11 +43,15 @@ const REBASE: f64 = 30.0;
 /// clock that went back) reads every cell as new rather than overflowing.
 const MAX_EXPONENT: f64 = 80.0;
 
-/// The decay's time constant and epoch.
+/// The decay's time constants, watch and epoch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Decay {
     decay_ns: f64,
     epoch_ns: u64,
+    /// How long a watched cell can go untouched (ns).
+    watch_ns: u64,
+    /// The time constant once it is unobserved (ns, ≥ `decay_ns`, may be infinite).
+    unobserved_ns: f64,
 }
 
 /// The decay as seen at one moment: the factor of any cell's weight.
@@ -39,12 +59,23 @@ pub(super) struct Decay {
 pub(super) struct Look {
     /// exp(−(t − E)/τ).
     inverse: f32,
+    /// exp(−watch/τ): the factor at which a cell becomes unobserved.
+    watched: f32,
+    /// τ/τ_u: 1 for the plain decay, 0 for an unobserved cell that does not fade.
+    power: f32,
 }
 
 impl Look {
-    /// `exp(−age / decay)` of a cell of weight `w`, at most 1.
+    /// The decay factor of a cell of weight `w`, at most 1: `exp(−age / decay)` while it
+    /// is watched, then at the unobserved rate.
     pub fn factor(self, w: f32) -> f32 {
-        (w * self.inverse).min(1.0)
+        let x = (w * self.inverse).min(1.0);
+        if x >= self.watched || self.power == 1.0 {
+            x
+        } else {
+            // 0^0 = 1: a weight gone to 0 keeps what it held when it does not fade.
+            self.watched * (x / self.watched).powf(self.power)
+        }
     }
 
     /// Log-odds `l` of a cell of weight `w`, decayed to this moment.
@@ -54,17 +85,27 @@ impl Look {
 }
 
 impl Decay {
-    /// The decay of time constant `decay_ns` (ns, > 0), its epoch at time 0.
-    pub fn new(decay_ns: f64) -> Self {
+    /// The decay of time constant `decay_ns` (ns, > 0) while watched, a cell untouched
+    /// for `watch_ns` being unobserved and fading at `unobserved_ns` (≥ `decay_ns`, may
+    /// be infinite); its epoch at time 0.
+    pub fn new(decay_ns: f64, watch_ns: u64, unobserved_ns: f64) -> Self {
         Self {
             decay_ns,
             epoch_ns: 0,
+            watch_ns,
+            unobserved_ns,
         }
     }
 
-    /// The time constant (ns).
+    /// The time constant while watched (ns).
     pub fn decay_ns(&self) -> f64 {
         self.decay_ns
+    }
+
+    /// Takes a new watch and unobserved time constant (they change no weight).
+    pub fn set_unobserved(&mut self, watch_ns: u64, unobserved_ns: f64) {
+        self.watch_ns = watch_ns;
+        self.unobserved_ns = unobserved_ns;
     }
 
     /// (t − E)/τ.
@@ -81,6 +122,12 @@ impl Decay {
     pub fn look(&self, now_ns: u64) -> Look {
         Look {
             inverse: (-self.exponent(now_ns)).min(MAX_EXPONENT).exp() as f32,
+            watched: (-(self.watch_ns as f64) / self.decay_ns).exp() as f32,
+            power: if self.unobserved_ns == self.decay_ns {
+                1.0
+            } else {
+                (self.decay_ns / self.unobserved_ns) as f32
+            },
         }
     }
 
@@ -91,7 +138,7 @@ impl Decay {
         if self.exponent(t_ns) < REBASE {
             return;
         }
-        let scale = self.look(t_ns).inverse;
+        let scale = (-self.exponent(t_ns)).exp() as f32;
         self.epoch_ns = t_ns;
         for w in weights {
             *w *= scale;
@@ -116,6 +163,7 @@ mod tests {
     use super::*;
 
     const TAU: f64 = 2e9;
+    const WATCH: u64 = 300_000_000;
 
     /// The factor of evidence of `then_ns`, seen at `now_ns`, with the decay rebased
     /// to `then_ns` as the map would be.
@@ -127,7 +175,7 @@ mod tests {
 
     #[test]
     fn the_factor_is_the_exponential_of_the_age() {
-        let mut d = Decay::new(TAU);
+        let mut d = Decay::new(TAU, WATCH, TAU);
         let mut x = 12_345u64;
         let mut then = 0u64;
         for _ in 0..20_000 {
@@ -146,7 +194,7 @@ mod tests {
 
     #[test]
     fn a_reading_placed_before_the_last_evidence_does_not_make_it_younger() {
-        let d = Decay::new(TAU);
+        let d = Decay::new(TAU, WATCH, TAU);
         let w = d.weight(5_000_000_000);
         assert_eq!(d.look(4_000_000_000).factor(w), 1.0);
         assert_eq!(d.look(5_000_000_000).factor(w), 1.0);
@@ -154,7 +202,7 @@ mod tests {
 
     #[test]
     fn rebasing_keeps_every_age() {
-        let mut d = Decay::new(TAU);
+        let mut d = Decay::new(TAU, WATCH, TAU);
         let times = [1_000_000_000u64, 30_000_000_000, 59_000_000_000];
         let mut weights = times.map(|t| d.weight(t));
         let later = 61_000_000_000;
@@ -171,10 +219,37 @@ mod tests {
     }
 
     #[test]
+    fn an_unobserved_cell_fades_at_its_own_rate_after_the_watch() {
+        let w = |d: &Decay| d.weight(0);
+        for (unobserved, age_s) in [(20e9, 0.2), (20e9, 5.0), (f64::INFINITY, 5.0), (TAU, 5.0)] {
+            let d = Decay::new(TAU, WATCH, unobserved);
+            let f = d.look((age_s * 1e9) as u64).factor(w(&d));
+            let watch = WATCH as f64 / TAU;
+            let want = if age_s * 1e9 <= WATCH as f64 {
+                (-age_s * 1e9 / TAU).exp()
+            } else {
+                (-watch - (age_s * 1e9 - WATCH as f64) / unobserved).exp()
+            };
+            assert!(
+                (f64::from(f) - want).abs() <= 2e-6 * want,
+                "{unobserved} {age_s}: {f} against {want}"
+            );
+        }
+        // Not fading: even a weight gone to 0 keeps the factor at the watch's end.
+        let keep = Decay::new(TAU, WATCH, f64::INFINITY);
+        let at_watch = (-(WATCH as f64) / TAU).exp() as f32;
+        assert_eq!(keep.look(u64::MAX / 2).factor(0.0), at_watch);
+        // The plain decay is the exponential of the age alone.
+        let plain = Decay::new(TAU, WATCH, TAU);
+        assert_eq!(plain.look(u64::MAX).factor(plain.weight(0)), 0.0);
+    }
+
+    #[test]
     fn a_new_time_constant_keeps_the_ages() {
-        let mut d = Decay::new(TAU);
+        let mut d = Decay::new(TAU, WATCH, TAU);
         let mut weights = [d.weight(3_000_000_000), 0.0];
         d.retime(4e9, weights.iter_mut());
+        d.set_unobserved(WATCH, 4e9);
         // 1 s old at 4 s, now with τ = 4 s.
         let f = d.look(4_000_000_000).factor(weights[0]);
         assert!((f - (-0.25f32).exp()).abs() < 1e-6, "{f}");
@@ -183,7 +258,7 @@ mod tests {
 
     #[test]
     fn evidence_halves_in_decay_times_ln_2_and_a_clock_gone_back_reads_new() {
-        let d = Decay::new(TAU);
+        let d = Decay::new(TAU, WATCH, TAU);
         let half = (TAU * std::f64::consts::LN_2) as u64;
         assert!((d.look(half).factor(d.weight(0)) - 0.5).abs() < 1e-6);
         assert_eq!(d.look(u64::MAX).factor(d.weight(0)), 0.0);

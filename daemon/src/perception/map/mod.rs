@@ -26,8 +26,12 @@
 //! nothing is ever resampled. Storage is allocated once.
 //!
 //! Decay is lazy: a cell keeps its log-odds and the weight of its last evidence, which
-//! tells its age, and is read as `l · exp(−age / decay)` ([`decay`]: one multiplication
-//! per cell, one `exp` per reading). A cell never seen is unknown, not free.
+//! tells its age, and is read as `l · exp(−age / decay)` while the sensors watch it
+//! ([`decay`]: one multiplication per cell, one `exp` per reading); a cell that no
+//! current reading has covered is unobserved, and fades at `unobserved_decay` instead
+//! (by default the same), so that a thin post heard from afar and then carried into the
+//! blind gap before the front corners can be kept there. A cell never seen is unknown,
+//! not free.
 //!
 //! The cost per frame (SPEC §14: ≤ 250 µs for 12 readings) is kept down: the arcs'
 //! directions and angle weights are tabled per point count ([`arcs`]); the decay costs
@@ -147,6 +151,10 @@ struct Params {
     occupied_threshold: f32,
     free_threshold: f32,
     decay_ns: f64,
+    /// How long a watched cell can go untouched, and the decay once it is unobserved
+    /// ([`decay`]).
+    watch_ns: u64,
+    unobserved_decay_ns: f64,
     band: f64,
     reliable_range: f64,
     range_half_weight: f64,
@@ -170,6 +178,8 @@ impl Params {
             occupied_threshold: m.occupied_threshold as f32,
             free_threshold: m.free_threshold as f32,
             decay_ns: m.decay * 1e9,
+            watch_ns: crate::time::secs_to_ns(config.perception.stale_after),
+            unobserved_decay_ns: m.unobserved_decay * 1e9,
             band: m.band,
             reliable_range: m.reliable_range.min(s.max_range),
             range_half_weight: m.range_half_weight,
@@ -254,7 +264,7 @@ impl EvidenceMap {
             odds: vec![0.0; side * side],
             tag: 0,
             arcs: arcs_of(&params),
-            decay: Decay::new(params.decay_ns),
+            decay: Decay::new(params.decay_ns, params.watch_ns, params.unobserved_decay_ns),
             spare_arc: Vec::new(),
             latest: [None; MAX_SENSORS_IN_RING],
             newest_ns: 0,
@@ -278,6 +288,8 @@ impl EvidenceMap {
                     self.cells.iter_mut().map(|c| &mut c.weight),
                 );
             }
+            self.decay
+                .set_unobserved(params.watch_ns, params.unobserved_decay_ns);
             self.params = params;
         }
     }
@@ -642,20 +654,21 @@ impl EvidenceMap {
         out.pose_heading_rad = platform.rotation.angle() as f32;
         out.occupied_threshold = percent(self.params.occupied_threshold);
         let look = self.decay.look(now_ns);
-        let cells = out.cells.iter_mut();
-        for (k, slot) in cells.enumerate() {
-            let k = k as i32;
-            if k >= n * n {
-                *slot = UNKNOWN;
-                continue;
+        // Row by row (x fastest), each cell's slot found from the window's centre
+        // without a division.
+        let window = Window::new(self.centre, self.side);
+        let (used, rest) = out.cells.split_at_mut((n * n) as usize);
+        rest.fill(UNKNOWN);
+        for (row, iy) in used.chunks_exact_mut(n as usize).zip(cy - half..) {
+            for (cell, ix) in row.iter_mut().zip(cx - half..) {
+                let s = window.slot(ix, iy);
+                let c = &self.cells[s];
+                *cell = if c.ix == ix && c.iy == iy && self.odds[s] != 0.0 {
+                    percent(look.apply(self.odds[s], c.weight))
+                } else {
+                    UNKNOWN
+                };
             }
-            let (ix, iy) = (cx - half + k % n, cy - half + k / n);
-            *slot = match self.get(ix, iy) {
-                Some(s) if self.odds[s] != 0.0 => {
-                    percent(look.apply(self.odds[s], self.cells[s].weight))
-                }
-                _ => UNKNOWN,
-            };
         }
     }
 }
@@ -667,6 +680,86 @@ mod tests {
     use nalgebra::{Isometry2, Point2};
 
     const S: u64 = 1_000_000_000;
+    const MS: u64 = 1_000_000;
+
+    /// A map of the shipped settings but `unobserved_decay` (s).
+    fn map(unobserved_decay: f64) -> (EvidenceMap, Config) {
+        let mut config = Config::default();
+        config.perception.map.unobserved_decay = unobserved_decay;
+        (EvidenceMap::new(&config), config)
+    }
+
+    /// A sensor at the origin looking along +x hears an echo at 1.02 m five times, one
+    /// ring (100 ms) apart; the last echo is at 400 ms.
+    fn hear_post(m: &mut EvidenceMap) {
+        let ahead = Isometry2::identity();
+        for k in 0..5 {
+            m.insert(1, 1.02, k * 100 * MS, &ahead, Point2::origin());
+        }
+    }
+
+    /// A sensor at the origin looking along −x, away from the post, reading nothing,
+    /// every 100 ms from `from_ns` to `to_ns`: the map goes on taking readings, none of
+    /// whose cones covers the post.
+    fn look_away(m: &mut EvidenceMap, from_ns: u64, to_ns: u64) {
+        let behind = Isometry2::new(nalgebra::Vector2::zeros(), std::f64::consts::PI);
+        let mut t = from_ns;
+        while t <= to_ns {
+            m.insert(2, 5.0, t, &behind, Point2::origin());
+            t += 100 * MS;
+        }
+    }
+
+    #[test]
+    fn an_obstacle_no_cone_covers_is_not_forgotten() {
+        let post = Point2::new(1.02, 0.0);
+        let (mut m, config) = map(f64::INFINITY);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        hear_post(&mut m);
+        assert!(m.log_odds(post, 400 * MS) >= occupied);
+        // Five decay times (10 s) later, no reading having covered it, it is still
+        // occupied; with the plain decay it has long faded to unknown.
+        look_away(&mut m, 500 * MS, 10_400 * MS);
+        assert!(m.log_odds(post, 10_400 * MS) >= occupied);
+        // A minute on, past a move of the decay's epoch, still.
+        look_away(&mut m, 10_500 * MS, 70_400 * MS);
+        assert!(m.log_odds(post, 70_400 * MS) >= occupied);
+        let (mut plain, _) = map(config.perception.map.decay);
+        hear_post(&mut plain);
+        look_away(&mut plain, 500 * MS, 10_400 * MS);
+        assert!(plain.log_odds(post, 10_400 * MS).abs() < 0.05);
+    }
+
+    #[test]
+    fn an_unobserved_obstacle_fades_at_the_slow_rate() {
+        let post = Point2::new(1.02, 0.0);
+        let (mut m, config) = map(20.0);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        hear_post(&mut m);
+        let heard = m.log_odds(post, 400 * MS);
+        // Watched for stale_after, then unobserved for 10 s at 20 s.
+        let watch = config.perception.stale_after;
+        let expected = heard * (-watch / 2.0 - 10.0 / 20.0).exp() as f32;
+        let now = 400 * MS + crate::time::secs_to_ns(watch + 10.0);
+        assert!((m.log_odds(post, now) - expected).abs() < 1e-4);
+        assert!(m.log_odds(post, now) >= occupied);
+    }
+
+    #[test]
+    fn a_remembered_obstacle_is_cleared_once_a_cone_reads_beyond_it() {
+        let post = Point2::new(1.02, 0.0);
+        let (mut m, config) = map(f64::INFINITY);
+        let map_config = &config.perception.map;
+        hear_post(&mut m);
+        look_away(&mut m, 500 * MS, 10_400 * MS);
+        // The cone looks at it again and hears nothing nearer than 3 m: free.
+        let ahead = Isometry2::identity();
+        for k in 0..10 {
+            let t = 10_500 * MS + k * 100 * MS;
+            m.insert(1, 3.0, t, &ahead, Point2::origin());
+        }
+        assert!(m.log_odds(post, 11_400 * MS) <= map_config.free_threshold as f32);
+    }
 
     #[test]
     fn evidence_fades_as_exp_of_its_age_across_epochs_and_a_new_time_constant() {
@@ -700,6 +793,7 @@ mod tests {
         let mut map = EvidenceMap::new(&config);
         map.insert(1, 2.0, t0, &ahead, origin);
         config.perception.map.decay = 4.0;
+        config.perception.map.unobserved_decay = 4.0;
         map.reconfigure(&config);
         let got = map.log_odds(band, t0 + S);
         assert!((got - expect(1.0, 4.0)).abs() < 1e-5, "{got}");
