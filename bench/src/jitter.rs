@@ -310,16 +310,7 @@ impl Side {
         trace: &mut Result<(), String>,
         f: impl FnOnce() -> Result<Run>,
     ) -> Result<String> {
-        let capture = match trace {
-            Ok(()) => match Capture::start(o.cpu, other_cpu(o.cpu), &TRACED, STALL_NS) {
-                Ok(c) => Some(c),
-                Err(e) => {
-                    *trace = Err(format!("{e:#}"));
-                    None
-                }
-            },
-            Err(_) => None,
-        };
+        let capture = start_capture(o, trace);
         let steal = Steal::start(o.cpu);
         let result = f();
         self.steal.add(&steal.since());
@@ -348,6 +339,21 @@ impl Side {
             .add(&run.hist)
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         Ok(run.command)
+    }
+}
+
+/// A tracefs capture of the loops' CPU, while tracing works; the first failure turns
+/// `trace` off for the rest of the run, with its reason.
+fn start_capture(o: &Options, trace: &mut Result<(), String>) -> Option<Capture> {
+    if trace.is_err() {
+        return None;
+    }
+    match Capture::start(o.cpu, other_cpu(o.cpu), &TRACED, STALL_NS) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            *trace = Err(format!("{e:#}"));
+            None
+        }
     }
 }
 
@@ -496,16 +502,7 @@ fn side_by_side(
                 o.rounds,
                 o.run_secs()
             ));
-            let capture = match trace {
-                Ok(()) => match Capture::start(o.cpu, other_cpu(o.cpu), &TRACED, STALL_NS) {
-                    Ok(c) => Some(c),
-                    Err(e) => {
-                        *trace = Err(format!("{e:#}"));
-                        None
-                    }
-                },
-                Err(_) => None,
-            };
+            let capture = start_capture(o, trace);
             let (h, c) = run_hapticd_while(ctx, o, &scene, 1, || run_cyclictest(o, &scene))?;
             if let Some(capture) = capture {
                 // Every process's stalls: both loops are measured.
