@@ -145,14 +145,23 @@ impl Decay {
         }
     }
 
-    /// Takes a new time constant, re-expressing every weight in `weights` (the ages they
-    /// tell are kept: w' = w^(τ/τ')).
-    pub fn retime<'a>(&mut self, decay_ns: f64, weights: impl Iterator<Item = &'a mut f32>) {
+    /// Takes a new time constant at `now_ns` (the newest evidence), re-expressing every
+    /// weight in `weights` so the ages they tell are kept. The epoch moves to `now_ns`
+    /// first, so every weight is at most about 1 and its power cannot overflow (a
+    /// shorter time constant raises it to a power above 1): w' = (w · e^−(now−E)/τ)^(τ/τ').
+    pub fn retime<'a>(
+        &mut self,
+        decay_ns: f64,
+        now_ns: u64,
+        weights: impl Iterator<Item = &'a mut f32>,
+    ) {
+        let scale = (-self.exponent(now_ns)).min(MAX_EXPONENT).exp() as f32;
         let power = (self.decay_ns / decay_ns) as f32;
+        self.epoch_ns = now_ns;
         self.decay_ns = decay_ns;
         for w in weights {
             if *w > 0.0 {
-                *w = w.powf(power);
+                *w = (*w * scale).powf(power);
             }
         }
     }
@@ -248,12 +257,25 @@ mod tests {
     fn a_new_time_constant_keeps_the_ages() {
         let mut d = Decay::new(TAU, WATCH, TAU);
         let mut weights = [d.weight(3_000_000_000), 0.0];
-        d.retime(4e9, weights.iter_mut());
+        d.retime(4e9, 3_000_000_000, weights.iter_mut());
         d.set_unobserved(WATCH, 4e9);
         // 1 s old at 4 s, now with τ = 4 s.
         let f = d.look(4_000_000_000).factor(weights[0]);
         assert!((f - (-0.25f32).exp()).abs() < 1e-6, "{f}");
         assert_eq!(weights[1], 0.0);
+    }
+
+    #[test]
+    fn a_much_shorter_time_constant_does_not_overflow_the_weights() {
+        let mut d = Decay::new(TAU, WATCH, TAU);
+        // Evidence 59 s in: its weight is e^29.5 against the epoch at 0.
+        let t = 59_000_000_000;
+        let mut weights = [d.weight(t)];
+        d.retime(TAU / 10.0, t, weights.iter_mut());
+        assert!(weights[0].is_finite(), "{}", weights[0]);
+        // 0.2 s later, with τ = 0.2 s: e^−1 of it is left.
+        let f = d.look(t + 200_000_000).factor(weights[0]);
+        assert!((f - (-1.0f32).exp()).abs() < 1e-5, "{f}");
     }
 
     #[test]

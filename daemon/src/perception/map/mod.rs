@@ -285,6 +285,7 @@ impl EvidenceMap {
             if params.decay_ns != self.decay.decay_ns() {
                 self.decay.retime(
                     params.decay_ns,
+                    self.newest_ns,
                     self.cells.iter_mut().map(|c| &mut c.weight),
                 );
             }
