@@ -15,13 +15,6 @@ pub enum PerceptionMode {
     Readings,
 }
 
-/// `perception.map.unobserved_decay` by default (s): the plain decay, as if every cell
-/// were watched. `inf` keeps a thin post that fell into the blind gap before the front
-/// corners (the course's chair and smooth 3-inch dowel are no longer hit), and keeps
-/// just as well the ghost of a person who has gone while the platform stands before
-/// the gap (the course's person_steps_in is then not finished).
-const UNOBSERVED_DEFAULT: f64 = 2.0;
-
 /// `[perception.map]`: the rolling log-odds grid around the platform.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -47,8 +40,13 @@ pub struct MapConfig {
     pub decay: f64,
     /// Time constant of the decay of a cell that no current reading covers (s, at least
     /// `decay`; `inf`: it does not fade until a cone covers it again). A cell untouched
-    /// by any reading for `perception.stale_after` is unobserved.
-    pub unobserved_decay: f64,
+    /// by any reading for `perception.stale_after` is unobserved. Unset (the default):
+    /// `decay`, the plain decay, as if every cell were watched. `inf` keeps a thin post
+    /// that fell into the blind gap before the front corners (the course's chair and
+    /// smooth 3-inch dowel are no longer hit), and keeps just as well the ghost of a
+    /// person who has gone while the platform stands before the gap (the course's
+    /// person_steps_in is then not finished).
+    pub unobserved_decay: Option<f64>,
     /// Width of the band of occupied evidence at the measured range (m).
     pub band: f64,
     /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
@@ -73,7 +71,7 @@ impl Default for MapConfig {
             occupied_threshold: 0.8,
             free_threshold: -0.4,
             decay: 2.0,
-            unobserved_decay: UNOBSERVED_DEFAULT,
+            unobserved_decay: None,
             band: 0.1,
             reliable_range: 4.0,
             range_half_weight: 4.0,
@@ -135,12 +133,14 @@ impl MapConfig {
             );
         }
         v.positive(format!("{key}.decay"), self.decay);
-        if self.unobserved_decay.is_nan() || self.unobserved_decay < self.decay {
+        if let Some(u) = self.unobserved_decay
+            && (u.is_nan() || u < self.decay)
+        {
             v.error(
                 format!("{key}.unobserved_decay"),
                 format!(
-                    "must be at least perception.map.decay ({}) (got {})",
-                    self.decay, self.unobserved_decay
+                    "must be at least perception.map.decay ({}) (got {u})",
+                    self.decay
                 ),
             );
         }
@@ -189,20 +189,31 @@ mod tests {
             ]
         );
         let forgetful = MapConfig {
-            unobserved_decay: 1.0,
+            unobserved_decay: Some(1.0),
             ..MapConfig::default()
         };
         assert_eq!(errors(&forgetful), ["perception.map.unobserved_decay"]);
         let nan = MapConfig {
-            unobserved_decay: f64::NAN,
+            unobserved_decay: Some(f64::NAN),
             ..MapConfig::default()
         };
         assert_eq!(errors(&nan), ["perception.map.unobserved_decay"]);
         let plain = MapConfig {
-            unobserved_decay: 2.0,
+            unobserved_decay: Some(2.0),
             ..MapConfig::default()
         };
         assert!(errors(&plain).is_empty());
+        // Unset, it follows decay: a slower decay alone is valid.
+        let slower = MapConfig {
+            decay: 5.0,
+            ..MapConfig::default()
+        };
+        assert!(errors(&slower).is_empty());
+        let keep = MapConfig {
+            unobserved_decay: Some(f64::INFINITY),
+            ..MapConfig::default()
+        };
+        assert!(errors(&keep).is_empty());
         let huge = MapConfig {
             resolution: 0.01,
             size: 40.0,

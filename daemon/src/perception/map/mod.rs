@@ -179,7 +179,7 @@ impl Params {
             free_threshold: m.free_threshold as f32,
             decay_ns: m.decay * 1e9,
             watch_ns: crate::time::secs_to_ns(config.perception.stale_after),
-            unobserved_decay_ns: m.unobserved_decay * 1e9,
+            unobserved_decay_ns: m.unobserved_decay.unwrap_or(m.decay) * 1e9,
             band: m.band,
             reliable_range: m.reliable_range.min(s.max_range),
             range_half_weight: m.range_half_weight,
@@ -686,7 +686,7 @@ mod tests {
     /// A map of the shipped settings but `unobserved_decay` (s).
     fn map(unobserved_decay: f64) -> (EvidenceMap, Config) {
         let mut config = Config::default();
-        config.perception.map.unobserved_decay = unobserved_decay;
+        config.perception.map.unobserved_decay = Some(unobserved_decay);
         (EvidenceMap::new(&config), config)
     }
 
@@ -794,7 +794,6 @@ mod tests {
         let mut map = EvidenceMap::new(&config);
         map.insert(1, 2.0, t0, &ahead, origin);
         config.perception.map.decay = 4.0;
-        config.perception.map.unobserved_decay = 4.0;
         map.reconfigure(&config);
         let got = map.log_odds(band, t0 + S);
         assert!((got - expect(1.0, 4.0)).abs() < 1e-5, "{got}");
