@@ -543,9 +543,6 @@ fn side_by_side(
     let (mine, theirs): (Vec<&Stall>, Vec<&Stall>) =
         stalls.iter().partition(|s| s.comm == TRACED[0]);
     if trace.is_ok() {
-        let shared = |a: &[&Stall], b: &[&Stall]| {
-            a.iter().filter(|s| b.iter().any(|t| at_once(s, t))).count()
-        };
         let (alone_mine, alone_theirs): (Vec<&Stall>, Vec<&Stall>) = (
             mine.iter()
                 .copied()
@@ -560,8 +557,12 @@ fn side_by_side(
         let owned = |v: &[&Stall]| v.iter().map(|s| (*s).clone()).collect::<Vec<Stall>>();
         section.rows.push(Row::info(
             format!("stalls over 5 ms the other loop had at the same moment, {place}"),
-            format!("{} of {}", shared(&mine, &theirs), mine.len()),
-            format!("cyclictest {} of {}", shared(&theirs, &mine), theirs.len()),
+            format!("{} of {}", mine.len() - alone_mine.len(), mine.len()),
+            format!(
+                "cyclictest {} of {}",
+                theirs.len() - alone_theirs.len(),
+                theirs.len()
+            ),
             "—",
         ));
         section.rows.push(Row::info(

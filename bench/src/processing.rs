@@ -116,9 +116,8 @@ impl Pipeline {
         }
     }
 
-    /// Encodes the next frame: the next sequence number, its firmware stamp 49 ms
-    /// later, as the ring's clock sends them, so the map's readings age and decay as
-    /// in the daemon. Not part of the per-frame work: the timed loops call it between
+    /// Encodes the next frame: the next sequence number, its firmware stamp one frame
+    /// interval later, so the map's readings age and decay as in the daemon. Not part of the per-frame work: the timed loops call it between
     /// frames, outside the timing.
     pub fn advance(&mut self) {
         self.seq = self.seq.wrapping_add(1);
@@ -205,7 +204,7 @@ fn frames_per_second(combo: Combo, secs: f64) -> f64 {
     while (ran_ns as f64) < secs * 1e9 {
         let start = monotonic_ns();
         loop {
-            // The next frame's encoding counts here too (about a microsecond).
+            // The next frame's encoding counts here too.
             for _ in 0..256 {
                 black_box(p.frame());
                 p.advance();

@@ -118,10 +118,15 @@ impl Decay {
         self.exponent(t_ns).min(MAX_EXPONENT).exp() as f32
     }
 
+    /// exp(−(t − E)/τ): what every weight is multiplied by to be seen at `t_ns`.
+    fn inverse(&self, t_ns: u64) -> f32 {
+        (-self.exponent(t_ns)).min(MAX_EXPONENT).exp() as f32
+    }
+
     /// The decay as seen at `now_ns`.
     pub fn look(&self, now_ns: u64) -> Look {
         Look {
-            inverse: (-self.exponent(now_ns)).min(MAX_EXPONENT).exp() as f32,
+            inverse: self.inverse(now_ns),
             watched: (-(self.watch_ns as f64) / self.decay_ns).exp() as f32,
             power: if self.unobserved_ns == self.decay_ns {
                 1.0
@@ -138,7 +143,7 @@ impl Decay {
         if self.exponent(t_ns) < REBASE {
             return;
         }
-        let scale = (-self.exponent(t_ns)).exp() as f32;
+        let scale = self.inverse(t_ns);
         self.epoch_ns = t_ns;
         for w in weights {
             *w *= scale;
@@ -155,7 +160,7 @@ impl Decay {
         now_ns: u64,
         weights: impl Iterator<Item = &'a mut f32>,
     ) {
-        let scale = (-self.exponent(now_ns)).min(MAX_EXPONENT).exp() as f32;
+        let scale = self.inverse(now_ns);
         let power = (self.decay_ns / decay_ns) as f32;
         self.epoch_ns = now_ns;
         self.decay_ns = decay_ns;
