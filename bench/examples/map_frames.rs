@@ -1,5 +1,6 @@
 //! Runs the processing benchmark's per-frame work (`hapticd-bench processing`) for a
-//! fixed number of frames, untimed, and prints a digest of every threat and of the
+//! fixed number of frames, each the next frame of the stream (`Pipeline::advance`, so
+//! the map's evidence ages as in the daemon), untimed, and prints a digest of every threat and of the
 //! exported map: a workload for `valgrind --tool=callgrind`, whose instruction counts
 //! repeat on a shared machine where times do not, and a check that a change to the
 //! map's code leaves what it computes bit for bit the same (the digest must not move).
@@ -42,6 +43,7 @@ fn main() -> anyhow::Result<()> {
     let mut digest = Digest(0xcbf2_9ce4_8422_2325);
     let mut threats = 0u64;
     for _ in 0..frames {
+        pipeline.advance();
         let snap = pipeline.frame();
         if let Some(t) = snap.threat {
             threats += 1;

@@ -69,7 +69,10 @@ impl Look {
     /// The decay factor of a cell of weight `w`, at most 1: `exp(−age / decay)` while it
     /// is watched, then at the unobserved rate.
     pub fn factor(self, w: f32) -> f32 {
-        let x = (w * self.inverse).min(1.0);
+        // Not `min`, whose guard against NaN costs on every swept point: the weights
+        // and the inverse are finite.
+        let x = w * self.inverse;
+        let x = if x > 1.0 { 1.0 } else { x };
         if x >= self.watched || self.power == 1.0 {
             x
         } else {

@@ -37,10 +37,13 @@
 //! directions and angle weights are tabled per point count ([`arcs`]); the decay costs
 //! a multiplication per cell; a swept point's cell is found by one multiplication per
 //! axis, counted from the window's corner (so the window test and the floor are one
-//! range test and a truncation), and its storage slot from the window's centre without
-//! a division; and the cells' log-odds lie apart from the rest, so the threat's scan
-//! over the window reads a dense array of `f32` and looks further only at the cells
-//! above the threshold.
+//! range test and a truncation), and its storage slot from two small tables of the
+//! window's rows and columns, without a division; a cell is 16 bytes on one cache line
+//! (its world cell kept as a 32-bit key, its tag and sensor in one word); the NaN-safe
+//! `min`, `max` and `clamp` give way to plain comparisons; and the threat's scan reads
+//! a dense byte a cell, 1 where the raw log-odds reach the threshold, eight cells at a
+//! time, looks further only at those, and lowers the ones it finds faded, so that it
+//! does not look at them again until new evidence comes.
 //!
 //! The threat: every occupied cell that the path can reach within the horizon is
 //! judged by the collision model, and so is every unknown cell on a current reading's
@@ -62,31 +65,51 @@ use arcs::{Arcs, SweepPoint};
 use decay::{Decay, Look};
 use nalgebra::{Isometry2, Point2};
 
-/// No world cell: the storage slot has never held one.
-const EMPTY: i32 = i32::MIN;
+/// The reading tags run over the 24 bits of [`Cell::mark`] above its low byte, the
+/// sensor; when they wrap, every cell's tag is cleared, so a tag never meets its old
+/// self.
+const SENSOR_BITS: u32 = 8;
+const TAG_MASK: u32 = u32::MAX >> SENSOR_BITS;
 
-/// One cell of the grid but its log-odds (which lie in their own array, at the same
-/// slot, as of its last evidence).
+/// One cell of the grid, in 16 bytes aligned to 16, so a swept point reads and writes
+/// one cache line.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(16))]
 struct Cell {
-    /// World cell this slot holds.
-    ix: i32,
-    iy: i32,
+    /// The log-odds as of the last evidence.
+    odds: f32,
     /// The weight of the last evidence, which tells its age ([`decay`]).
     weight: f32,
-    /// The sensor whose reading last raised the cell.
-    sensor: u8,
-    /// The reading that last touched the cell, so one reading counts once per cell.
-    tag: u32,
+    /// The world cell this slot holds, as [`key`]: its slot tells the world cell modulo
+    /// the side, and the key the rest.
+    key: u32,
+    /// The tag of the reading that last touched the cell (so one reading counts once
+    /// per cell) above the sensor whose reading last raised it (low byte).
+    mark: u32,
 }
 
+/// A slot that holds nothing: unknown, whichever world cell it is taken for (log-odds
+/// and weight 0 read as unknown, tag 0 is no reading's), so it needs no key of its own.
 const UNSEEN: Cell = Cell {
-    ix: EMPTY,
-    iy: EMPTY,
+    odds: 0.0,
     weight: 0.0,
-    sensor: 0,
-    tag: 0,
+    key: 0,
+    mark: 0,
 };
+
+/// The key of world cell `(ix, iy)`: the low 16 bits of each index. With the slot,
+/// which is the index modulo the odd side `n`, it tells the index modulo `n · 2¹⁶`
+/// (n and 2¹⁶ are coprime): two world cells share slot and key only if they lie a
+/// multiple of `n · 2¹⁶` cells apart (527 km at the default 161 cells of 5 cm).
+fn key(ix: i32, iy: i32) -> u32 {
+    (ix as u32 & 0xffff) | (iy as u32) << 16
+}
+
+impl Cell {
+    fn sensor(&self) -> u8 {
+        self.mark as u8
+    }
+}
 
 /// The window around one centre cell, for slots without a division: a world cell
 /// within `half` of the centre is at most one side away from the centre's slot.
@@ -238,8 +261,18 @@ pub struct EvidenceMap {
     side: usize,
     half: i32,
     cells: Vec<Cell>,
-    /// Each slot's log-odds as of its cell's last evidence.
-    odds: Vec<f32>,
+    /// 1 at each slot whose raw log-odds reach the occupied threshold, else 0, and
+    /// back to 0 once the threat's scan finds that they have faded below it: what the
+    /// scan reads, a byte a cell and mostly zero, eight at a time.
+    raised: Vec<u8>,
+    /// The time the map was last judged at.
+    looked_ns: u64,
+    /// Per row and column of the window, counted from its first cell: the storage
+    /// row's first slot and the storage column, as of the last reading (kept, so they
+    /// are allocated once).
+    rows: Vec<u32>,
+    columns: Vec<u32>,
+    /// The tag of the reading being taken (1 ..= [`TAG_MASK`]).
     tag: u32,
     arcs: Arcs,
     decay: Decay,
@@ -261,7 +294,10 @@ impl EvidenceMap {
             side,
             half: (side / 2) as i32,
             cells: vec![UNSEEN; side * side],
-            odds: vec![0.0; side * side],
+            raised: vec![0; side * side],
+            rows: vec![0; side],
+            columns: vec![0; side],
+            looked_ns: 0,
             tag: 0,
             arcs: arcs_of(&params),
             decay: Decay::new(params.decay_ns, params.watch_ns, params.unobserved_decay_ns),
@@ -292,6 +328,16 @@ impl EvidenceMap {
             self.decay
                 .set_unobserved(params.watch_ns, params.unobserved_decay_ns);
             self.params = params;
+            // A new threshold or a longer decay can raise what had faded.
+            self.reraise();
+        }
+    }
+
+    /// Sets every slot's `raised` from its raw log-odds.
+    fn reraise(&mut self) {
+        let threshold = self.params.occupied_threshold;
+        for (raised, c) in self.raised.iter_mut().zip(&self.cells) {
+            *raised = u8::from(c.odds >= threshold);
         }
     }
 
@@ -314,15 +360,13 @@ impl EvidenceMap {
     /// scrolled in.
     fn get(&self, ix: i32, iy: i32) -> Option<usize> {
         let slot = self.slot(ix, iy);
-        let c = &self.cells[slot];
-        (c.ix == ix && c.iy == iy).then_some(slot)
+        (self.cells[slot].key == key(ix, iy)).then_some(slot)
     }
 
     /// A slot's log-odds at `now_ns`, decayed towards unknown.
     fn log_odds_at(&self, slot: usize, now_ns: u64) -> f32 {
-        self.decay
-            .look(now_ns)
-            .apply(self.odds[slot], self.cells[slot].weight)
+        let c = &self.cells[slot];
+        self.decay.look(now_ns).apply(c.odds, c.weight)
     }
 
     /// Log-odds of a point of the odometry frame at `now_ns`; 0 (unknown) if never seen.
@@ -342,12 +386,11 @@ impl EvidenceMap {
         if !self.in_window(window.centre, ix, iy) {
             return 0.0;
         }
-        let slot = window.slot(ix, iy);
-        let c = &self.cells[slot];
-        if c.ix != ix || c.iy != iy {
+        let c = &self.cells[window.slot(ix, iy)];
+        if c.key != key(ix, iy) {
             return 0.0;
         }
-        look.apply(self.odds[slot], c.weight)
+        look.apply(c.odds, c.weight)
     }
 
     /// Takes one reading of `sensor`: range `range_m`, echo at `stamp_ns`, the sensor
@@ -384,16 +427,30 @@ impl EvidenceMap {
             pose: *pose,
         });
         self.newest_ns = self.newest_ns.max(stamp_ns);
-        self.tag = self.tag.wrapping_add(1).max(1);
+        self.tag = (self.tag + 1) & TAG_MASK;
+        if self.tag == 0 {
+            for c in &mut self.cells {
+                c.mark &= !(TAG_MASK << SENSOR_BITS);
+            }
+            self.tag = 1;
+        }
         let centre = self.cell_of(platform);
         self.centre = centre;
         let window = Window::new(centre, self.side);
-        // The window's first cell, and its side, as floats: the sweep's cells are
-        // found relative to it.
-        let corner = (
-            f64::from(centre.0 - self.half),
-            f64::from(centre.1 - self.half),
-        );
+        // The window's first world cell, as a float, and its storage slot: the sweep's
+        // cells are counted from it, and their slots too (a cell `u` < side from the
+        // first is `first_slot + u` modulo the side, one subtraction at most).
+        let first = (centre.0 - self.half, centre.1 - self.half);
+        let corner = (f64::from(first.0), f64::from(first.1));
+        let n = self.side as i32;
+        let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
+        let mut rows = std::mem::take(&mut self.rows);
+        let mut columns = std::mem::take(&mut self.columns);
+        for (u, (row, column)) in rows.iter_mut().zip(columns.iter_mut()).enumerate() {
+            let wrap = |s: i32| (if s >= n { s - n } else { s }) as u32;
+            *row = wrap(first_slot.0 + u as i32) * n as u32;
+            *column = wrap(first_slot.1 + u as i32);
+        }
         let span = f64::from(2 * self.half + 1);
         let a = p.half_angle;
         self.decay
@@ -419,6 +476,7 @@ impl EvidenceMap {
                     &spare[..]
                 }
             };
+            let unfree = moved_in && on_band;
             for point in arc {
                 let gamma = point.gamma;
                 if gamma <= 0.0 {
@@ -437,24 +495,25 @@ impl EvidenceMap {
                 if !(u.0 >= 0.0 && u.0 < span && u.1 >= 0.0 && u.1 < span) {
                     continue;
                 }
-                let (ix, iy) = (
-                    u.0 as i32 + centre.0 - self.half,
-                    u.1 as i32 + centre.1 - self.half,
-                );
-                let slot = window.slot(ix, iy);
+                // SAFETY: both lie in [0, span), and span ≤ 801 fits an i32.
+                let (a0, a1) =
+                    unsafe { (u.0.to_int_unchecked::<i32>(), u.1.to_int_unchecked::<i32>()) };
+                let slot = rows[a0 as usize] + columns[a1 as usize];
                 self.add(
-                    slot,
-                    (ix, iy),
+                    slot as usize,
+                    key(first.0 + a0, first.1 + a1),
                     delta as f32,
                     (weight, look),
                     sensor,
-                    moved_in && on_band,
+                    unfree,
                 );
             }
             rho -= step;
         }
         self.arcs = arcs;
         self.spare_arc = spare;
+        self.rows = rows;
+        self.columns = columns;
     }
 
     /// Whether every point of the arc at range `r` of a sensor at `pose` inside the
@@ -477,7 +536,7 @@ impl EvidenceMap {
     fn add(
         &mut self,
         slot: usize,
-        (ix, iy): (i32, i32),
+        k: u32,
         delta: f32,
         (weight, look): (f32, Look),
         sensor: u8,
@@ -486,23 +545,39 @@ impl EvidenceMap {
         let tag = self.tag;
         let (min, max) = (self.params.min, self.params.max);
         let c = &mut self.cells[slot];
-        if c.ix != ix || c.iy != iy {
-            *c = Cell { ix, iy, ..UNSEEN };
-            self.odds[slot] = 0.0;
-        }
-        if c.tag == tag {
+        let held = if c.key == k {
+            *c
+        } else {
+            Cell { key: k, ..UNSEEN }
+        };
+        if held.mark >> SENSOR_BITS == tag {
             return;
         }
-        let mut decayed = look.apply(self.odds[slot], c.weight);
-        if unfree {
-            decayed = decayed.max(0.0);
+        // Plain comparisons rather than `max` and `clamp`, which guard against NaN at a
+        // price on every point: neither the log-odds nor the weights are ever NaN.
+        let mut decayed = look.apply(held.odds, held.weight);
+        if unfree && decayed < 0.0 {
+            decayed = 0.0;
         }
-        self.odds[slot] = (decayed + delta).clamp(min, max);
-        c.weight = c.weight.max(weight);
-        c.tag = tag;
-        if delta > 0.0 {
-            c.sensor = sensor;
-        }
+        let l = decayed + delta;
+        let odds = if l < min {
+            min
+        } else if l > max {
+            max
+        } else {
+            l
+        };
+        self.raised[slot] = u8::from(odds >= self.params.occupied_threshold);
+        *c = Cell {
+            key: k,
+            odds,
+            weight: if weight > held.weight {
+                weight
+            } else {
+                held.weight
+            },
+            mark: tag << SENSOR_BITS | u32::from(if delta > 0.0 { sensor } else { held.sensor() }),
+        };
     }
 
     /// Judges the map at `now_ns` with the platform at `pose` (odometry frame) against
@@ -549,11 +624,16 @@ impl EvidenceMap {
             }
         };
         let r = p.resolution;
-        // Row by row, over the dense log-odds; a cell is looked at only if its raw
+        // Row by row, over the raised bytes; a cell is looked at only if its raw
         // log-odds reach the threshold (decay only lowers them), and only then is it
         // checked to be the world cell it should be.
         let scan = Window::new(centre, self.side);
         let look = self.decay.look(now_ns);
+        if now_ns < self.looked_ns {
+            // Judged before the last time: what had faded by then may not have yet.
+            self.reraise();
+        }
+        self.looked_ns = now_ns;
         let first_column = scan.wrap(scan.home.1, -k);
         let span = (2 * k + 1) as usize;
         // A row's slots from the first column wrap at the side: at most two runs,
@@ -573,20 +653,32 @@ impl EvidenceMap {
         for ix in centre.0 - k..=centre.0 + k {
             let row = scan.wrap(scan.home.0, ix - centre.0) * self.side;
             for (iy0, from, to) in runs {
-                for (j, &l) in self.odds[row + from..row + to].iter().enumerate() {
-                    if l < p.occupied_threshold {
+                let raised = &mut self.raised[row + from..row + to];
+                let mut j = 0;
+                while j < raised.len() {
+                    if let Some(word) = raised.get(j..j + 8)
+                        && word == [0; 8]
+                    {
+                        j += 8;
                         continue;
                     }
-                    let (slot, iy) = (row + from + j, iy0 + j as i32);
-                    let c = self.cells[slot];
-                    if c.ix != ix || c.iy != iy {
+                    j += 1;
+                    if raised[j - 1] == 0 {
                         continue;
                     }
-                    if look.apply(l, c.weight) < p.occupied_threshold {
+                    let c = &self.cells[row + from + j - 1];
+                    let iy = iy0 + j as i32 - 1;
+                    if c.key != key(ix, iy) {
+                        continue;
+                    }
+                    if look.apply(c.odds, c.weight) < p.occupied_threshold {
+                        // Faded below the threshold: it stays below, for every later
+                        // look, until new evidence raises it again.
+                        raised[j - 1] = 0;
                         continue;
                     }
                     let q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
-                    consider(q, c.sensor);
+                    consider(q, c.sensor());
                 }
             }
         }
@@ -662,10 +754,9 @@ impl EvidenceMap {
         rest.fill(UNKNOWN);
         for (row, iy) in used.chunks_exact_mut(n as usize).zip(cy - half..) {
             for (cell, ix) in row.iter_mut().zip(cx - half..) {
-                let s = window.slot(ix, iy);
-                let c = &self.cells[s];
-                *cell = if c.ix == ix && c.iy == iy && self.odds[s] != 0.0 {
-                    percent(look.apply(self.odds[s], c.weight))
+                let c = &self.cells[window.slot(ix, iy)];
+                *cell = if c.key == key(ix, iy) && c.odds != 0.0 {
+                    percent(look.apply(c.odds, c.weight))
                 } else {
                     UNKNOWN
                 };
@@ -797,6 +888,98 @@ mod tests {
         map.reconfigure(&config);
         let got = map.log_odds(band, t0 + S);
         assert!((got - expect(1.0, 4.0)).abs() < 1e-5, "{got}");
+    }
+
+    /// The threat the map holds at `now_ns`, the platform at the origin driving
+    /// straight ahead at 0.3 m/s.
+    fn threat_ahead(m: &mut EvidenceMap, now_ns: u64) -> Option<crate::perception::threat::Threat> {
+        use crate::collision::CollisionModel;
+        let model =
+            crate::collision::exact::ExactModel::new(crate::platform::Footprint::THESIS, 5.0);
+        let path = model.path(&crate::collision::Twist::new(0.3, 0.0, 0.0));
+        let mut out = crate::perception::threat::ObstacleSet::default();
+        m.evaluate(&path, now_ns, &Isometry2::identity(), 3.0, &mut out)
+    }
+
+    #[test]
+    fn a_cell_found_faded_is_judged_again_after_new_evidence_an_earlier_look_or_a_longer_decay() {
+        let (mut m, mut config) = map(2.0);
+        hear_post(&mut m);
+        assert!(threat_ahead(&mut m, 400 * MS).is_some());
+        // Ten decay times later it has faded, and the scan has lowered its cells.
+        assert!(threat_ahead(&mut m, 20 * S).is_none());
+        assert!(m.raised.iter().all(|&r| r == 0));
+        // Judged at an earlier time, it is there again: the same answer as before.
+        assert!(threat_ahead(&mut m, 400 * MS).is_some());
+        assert!(threat_ahead(&mut m, 20 * S).is_none());
+        // A much longer decay keeps it, 20 s on.
+        config.perception.map.decay = 200.0;
+        config.perception.map.unobserved_decay = Some(200.0);
+        m.reconfigure(&config);
+        assert!(threat_ahead(&mut m, 20 * S).is_some());
+        // And new evidence raises it again under the old decay.
+        let (mut m, _) = map(2.0);
+        hear_post(&mut m);
+        assert!(threat_ahead(&mut m, 20 * S).is_none());
+        m.insert(1, 1.02, 20 * S, &Isometry2::identity(), Point2::origin());
+        assert!(threat_ahead(&mut m, 20 * S).is_some());
+    }
+
+    #[test]
+    fn readings_tagged_across_the_tags_wrap_each_count_once_per_cell() {
+        // A cell half a metre down the axis, which two readings leave short of the
+        // lowest log-odds.
+        let free = Point2::new(0.52, 0.0);
+        let ahead = Isometry2::identity();
+        let config = Config::default();
+        // The same three readings with fresh tags, and with tags that wrap among them:
+        // the first reading's tag 1, then the last tag on a cone looking away, then
+        // 1 again on the first cone, which must not take the cells the first reading
+        // tagged as already counted.
+        let behind = Isometry2::new(nalgebra::Vector2::zeros(), std::f64::consts::PI);
+        let mut fresh = EvidenceMap::new(&config);
+        let mut wrapped = EvidenceMap::new(&config);
+        for (k, pose) in [ahead, behind, ahead].iter().enumerate() {
+            if k == 1 {
+                wrapped.tag = super::TAG_MASK - 1;
+            }
+            for m in [&mut fresh, &mut wrapped] {
+                m.insert(1, 1.02, k as u64 * 100 * MS, pose, Point2::origin());
+            }
+        }
+        assert_eq!((fresh.tag, wrapped.tag), (3, 1));
+        let (a, b) = (
+            fresh.log_odds(free, 200 * MS),
+            wrapped.log_odds(free, 200 * MS),
+        );
+        assert_eq!(a.to_bits(), b.to_bits(), "{a} against {b}");
+        // Both readings on the axis count: more than one reading's free evidence.
+        let lowest = config.perception.map.min_log_odds as f32;
+        assert!(
+            a < config.perception.map.free_evidence as f32 && a > lowest,
+            "{a}"
+        );
+    }
+
+    #[test]
+    fn a_cell_is_sixteen_bytes_on_one_cache_line() {
+        assert_eq!(std::mem::size_of::<super::Cell>(), 16);
+        assert_eq!(std::mem::align_of::<super::Cell>(), 16);
+    }
+
+    #[test]
+    fn keys_tell_the_world_cells_of_one_slot_apart() {
+        let config = Config::default();
+        let m = EvidenceMap::new(&config);
+        let n = m.side as i32;
+        // World cells of one slot are n apart; their keys differ unless n · 2^16 apart.
+        for ix in [-3 * n, -n, 0, 5, n, 7 * n, 1000 * n] {
+            for d in [1, 2, 100, 65_535] {
+                assert_ne!(super::key(ix, 4), super::key(ix + d * n, 4), "{ix} {d}");
+                assert_ne!(super::key(4, ix), super::key(4, ix + d * n), "{ix} {d}");
+            }
+            assert_eq!(super::key(ix, 4), super::key(ix + 65_536 * n, 4));
+        }
     }
 
     #[test]
