@@ -10,13 +10,26 @@
 //! range) is computed on the spot, the same way.
 
 /// One point of an arc that [`super::EvidenceMap::insert`] sweeps: the unit direction
-/// from the sensor, by the rotation recurrence, and the angle weight there.
+/// from the sensor, by the rotation recurrence, the angle weight there, and the
+/// evidence it weighs (before the range's weight).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct SweepPoint {
     /// (cos θ, sin θ), θ off the beam axis.
     pub dir: (f64, f64),
     /// γ(θ) = 1 − (θ/half-angle)²; ≤ 0 at the cone's edges, which carry no evidence.
     pub gamma: f64,
+    /// `free · γ`: the free evidence here.
+    pub free: f64,
+    /// `occupied · γ · γ`: the occupied evidence here (γ², see [`super`]).
+    pub occupied: f64,
+}
+
+/// The evidence a reading adds on its axis: inside the cone before the range, and on
+/// the band at the range (`perception.map.free_evidence`, `occupied_evidence`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Evidence {
+    pub free: f64,
+    pub occupied: f64,
 }
 
 /// The most points per arc that are tabled; beyond, arcs are computed on the spot.
@@ -36,8 +49,9 @@ fn step(a: f64, n: usize) -> f64 {
 }
 
 /// Appends the arc of `n` ≥ 2 points of a cone of half-angle `a`, as the sweep takes
-/// it: the direction of point k by rotating that of point k − 1 by the step.
-pub(super) fn sweep_into(a: f64, n: usize, out: &mut Vec<SweepPoint>) {
+/// it: the direction of point k by rotating that of point k − 1 by the step, and the
+/// evidence `e` weighed there.
+pub(super) fn sweep_into(a: f64, n: usize, e: Evidence, out: &mut Vec<SweepPoint>) {
     let d_theta = step(a, n);
     let (s0, c0) = (-a).sin_cos();
     let (sd, cd) = d_theta.sin_cos();
@@ -45,9 +59,12 @@ pub(super) fn sweep_into(a: f64, n: usize, out: &mut Vec<SweepPoint>) {
     for k in 0..n {
         let theta = -a + d_theta * k as f64;
         let u = theta / a;
+        let gamma = 1.0 - u * u;
         out.push(SweepPoint {
             dir,
-            gamma: 1.0 - u * u,
+            gamma,
+            free: e.free * gamma,
+            occupied: e.occupied * gamma * gamma,
         });
         dir = (dir.0 * cd - dir.1 * sd, dir.0 * sd + dir.1 * cd);
     }
@@ -73,14 +90,15 @@ pub(super) struct Arcs {
 }
 
 impl Arcs {
-    /// The arcs of a cone of half-angle `a`: swept ones up to `sweep_points` points and
-    /// looked-at ones up to `direct_points`, both capped at [`MAX_TABLED`].
-    pub fn new(a: f64, sweep_points: usize, direct_points: usize) -> Self {
+    /// The arcs of a cone of half-angle `a`: swept ones up to `sweep_points` points,
+    /// weighing the evidence `e`, and looked-at ones up to `direct_points`, both capped
+    /// at [`MAX_TABLED`].
+    pub fn new(a: f64, e: Evidence, sweep_points: usize, direct_points: usize) -> Self {
         let sweep_max = sweep_points.clamp(1, MAX_TABLED);
         let direct_max = direct_points.clamp(1, MAX_TABLED);
         let mut sweep = Vec::with_capacity((sweep_max + 1) * sweep_max / 2);
         for n in 2..=sweep_max {
-            sweep_into(a, n, &mut sweep);
+            sweep_into(a, n, e, &mut sweep);
         }
         let mut table = Vec::with_capacity((direct_max + 1) * direct_max / 2);
         for n in 2..=direct_max {
@@ -116,13 +134,18 @@ impl Arcs {
 mod tests {
     use super::*;
 
+    const E: Evidence = Evidence {
+        free: -0.6,
+        occupied: 1.2,
+    };
+
     #[test]
     fn tabled_arcs_are_the_arcs_computed_on_the_spot_bit_for_bit() {
         let a = 30f64.to_radians();
-        let arcs = Arcs::new(a, 90, 170);
+        let arcs = Arcs::new(a, E, 90, 170);
         for n in 2..=90 {
             let mut spot = Vec::new();
-            sweep_into(a, n, &mut spot);
+            sweep_into(a, n, E, &mut spot);
             assert_eq!(arcs.sweep(n).unwrap(), &spot[..], "n {n}");
         }
         assert!(arcs.sweep(91).is_none() && arcs.sweep(1).is_none());
@@ -139,7 +162,7 @@ mod tests {
     fn an_arc_spans_the_cone_and_weighs_its_edges_nothing() {
         let a = 0.4;
         let mut arc = Vec::new();
-        sweep_into(a, 9, &mut arc);
+        sweep_into(a, 9, E, &mut arc);
         assert_eq!(arc.len(), 9);
         assert_eq!(arc[0].gamma, 0.0);
         assert!(arc[8].gamma.abs() < 1e-12);
@@ -150,7 +173,7 @@ mod tests {
 
     #[test]
     fn the_tables_are_capped() {
-        let arcs = Arcs::new(1.0, 10_000, 10_000);
+        let arcs = Arcs::new(1.0, E, 10_000, 10_000);
         assert!(arcs.sweep(MAX_TABLED).is_some());
         assert!(arcs.sweep(MAX_TABLED + 1).is_none());
         let (s, c) = arcs.direct(MAX_TABLED + 7, 3);

@@ -61,7 +61,7 @@ use super::reading::Reading;
 use super::threat::{Obstacle, ObstacleSet, Threat, outranks};
 use crate::collision::{Assessment, SweptPath};
 use crate::config::{Config, MAX_SENSORS_IN_RING, RankBy};
-use arcs::{Arcs, SweepPoint};
+use arcs::{Arcs, Evidence, SweepPoint};
 use decay::{Decay, Look};
 use nalgebra::{Isometry2, Point2};
 
@@ -248,10 +248,18 @@ fn floor_i32(x: f64) -> i32 {
     }
 }
 
+/// The evidence of a map's settings, which its swept arcs weigh.
+fn evidence_of(p: &Params) -> Evidence {
+    Evidence {
+        free: p.free,
+        occupied: p.occupied,
+    }
+}
+
 /// The tabled arcs of a map's settings.
 fn arcs_of(p: &Params) -> Arcs {
     let (a, sweep, direct) = arc_sizes(p);
-    Arcs::new(a, sweep, direct)
+    Arcs::new(a, evidence_of(p), sweep, direct)
 }
 
 /// The rolling evidence grid.
@@ -315,7 +323,9 @@ impl EvidenceMap {
         if side != self.side || params.resolution != self.params.resolution {
             *self = Self::new(config);
         } else {
-            if arc_sizes(&params) != arc_sizes(&self.params) {
+            if arc_sizes(&params) != arc_sizes(&self.params)
+                || evidence_of(&params) != evidence_of(&self.params)
+            {
                 self.arcs = arcs_of(&params);
             }
             if params.decay_ns != self.decay.decay_ns() {
@@ -472,7 +482,7 @@ impl EvidenceMap {
                 Some(arc) => arc,
                 None => {
                     spare.clear();
-                    arcs::sweep_into(a, n, &mut spare);
+                    arcs::sweep_into(a, n, evidence_of(&p), &mut spare);
                     &spare[..]
                 }
             };
@@ -483,10 +493,11 @@ impl EvidenceMap {
                     continue;
                 }
                 let local = Point2::new(rho * point.dir.0, rho * point.dir.1);
+                // (occupied · γ · γ) · w and (free · γ) · w, as they always were.
                 let delta = if on_band {
-                    p.occupied * gamma * gamma * w
+                    point.occupied * w
                 } else {
-                    p.free * gamma * w
+                    point.free * w
                 };
                 let q = pose * local;
                 // The cell counted from the window's corner: in the window iff both
@@ -959,6 +970,23 @@ mod tests {
             a < config.perception.map.free_evidence as f32 && a > lowest,
             "{a}"
         );
+    }
+
+    #[test]
+    fn a_reload_of_the_evidence_weighs_the_next_readings_with_it() {
+        let mut config = Config::default();
+        let mut reloaded = EvidenceMap::new(&config);
+        config.perception.map.free_evidence = -0.3;
+        config.perception.map.occupied_evidence = 2.0;
+        reloaded.reconfigure(&config);
+        let mut fresh = EvidenceMap::new(&config);
+        for m in [&mut reloaded, &mut fresh] {
+            hear_post(m);
+        }
+        for p in [Point2::new(0.52, 0.0), Point2::new(1.02, 0.0)] {
+            let (a, b) = (reloaded.log_odds(p, 400 * MS), fresh.log_odds(p, 400 * MS));
+            assert_eq!(a.to_bits(), b.to_bits(), "{p}: {a} against {b}");
+        }
     }
 
     #[test]
