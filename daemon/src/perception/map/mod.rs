@@ -276,10 +276,11 @@ pub struct EvidenceMap {
     /// The time the map was last judged at.
     looked_ns: u64,
     /// Per row and column of the window, counted from its first cell: the storage
-    /// row's first slot and the storage column, as of the last reading (kept, so they
-    /// are allocated once).
+    /// row's first slot and the storage column (allocated once), for the window whose
+    /// first cell is `tabled`.
     rows: Vec<u32>,
     columns: Vec<u32>,
+    tabled: Option<(i32, i32)>,
     /// The tag of the reading being taken (1 ..= [`TAG_MASK`]).
     tag: u32,
     arcs: Arcs,
@@ -305,6 +306,7 @@ impl EvidenceMap {
             raised: vec![0; side * side],
             rows: vec![0; side],
             columns: vec![0; side],
+            tabled: None,
             looked_ns: 0,
             tag: 0,
             arcs: arcs_of(&params),
@@ -447,20 +449,24 @@ impl EvidenceMap {
         let centre = self.cell_of(platform);
         self.centre = centre;
         let window = Window::new(centre, self.side);
-        // The window's first world cell, as a float, and its storage slot: the sweep's
-        // cells are counted from it, and their slots too (a cell `u` < side from the
-        // first is `first_slot + u` modulo the side, one subtraction at most).
+        // The window's first world cell, as a float: the sweep's cells are counted
+        // from it, and their slots are looked up by that count (a cell `u` < side from
+        // the first is at `first_slot + u` modulo the side), tabled again only when
+        // the window has moved.
         let first = (centre.0 - self.half, centre.1 - self.half);
         let corner = (f64::from(first.0), f64::from(first.1));
-        let n = self.side as i32;
-        let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
-        let mut rows = std::mem::take(&mut self.rows);
-        let mut columns = std::mem::take(&mut self.columns);
-        for (u, (row, column)) in rows.iter_mut().zip(columns.iter_mut()).enumerate() {
+        if self.tabled != Some(first) {
+            let n = self.side as i32;
+            let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
             let wrap = |s: i32| (if s >= n { s - n } else { s }) as u32;
-            *row = wrap(first_slot.0 + u as i32) * n as u32;
-            *column = wrap(first_slot.1 + u as i32);
+            for (u, (row, column)) in self.rows.iter_mut().zip(&mut self.columns).enumerate() {
+                *row = wrap(first_slot.0 + u as i32) * n as u32;
+                *column = wrap(first_slot.1 + u as i32);
+            }
+            self.tabled = Some(first);
         }
+        let rows = std::mem::take(&mut self.rows);
+        let columns = std::mem::take(&mut self.columns);
         let span = f64::from(2 * self.half + 1);
         let a = p.half_angle;
         self.decay
