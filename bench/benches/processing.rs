@@ -1,7 +1,7 @@
 //! One 12-reading RANGE frame from its wire bytes to the threat, as the daemon's
 //! perception thread does it per frame: the evidence map (the default), `exact` +
-//! `worst_case` and the thesis's `thesis` + `axis`. The runner (`hapticd-bench processing`) times the same
-//! work frame by frame for its percentiles.
+//! `worst_case` and the thesis's `thesis` + `axis`. The runner (`hapticd-bench
+//! processing`) times the same work frame by frame for its percentiles.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hapticd_bench::processing::{Combo, Pipeline};

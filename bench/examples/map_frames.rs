@@ -1,7 +1,7 @@
 //! Runs the processing benchmark's per-frame work (`hapticd-bench processing`) for a
 //! fixed number of frames, each the next frame of the stream (`Pipeline::advance`, so
-//! the map's evidence ages as in the daemon), untimed, and prints a digest of every threat and of the
-//! exported map: a workload for `valgrind --tool=callgrind`, whose instruction counts
+//! the map's evidence ages as in the daemon), untimed, and prints a digest of every
+//! threat and of the exported map: a workload for `valgrind --tool=callgrind`, whose instruction counts
 //! repeat on a shared machine where times do not, and a check that a change to the
 //! map's code leaves what it computes bit for bit the same (the digest must not move).
 //!

@@ -117,8 +117,9 @@ impl Pipeline {
     }
 
     /// Encodes the next frame: the next sequence number, its firmware stamp one frame
-    /// interval later, so the map's readings age and decay as in the daemon. Not part of the per-frame work: the timed loops call it between
-    /// frames, outside the timing.
+    /// interval later, so the map's readings age and decay as in the daemon. Not part
+    /// of the per-frame work: the timed loops call it between frames, outside the
+    /// timing.
     pub fn advance(&mut self) {
         self.seq = self.seq.wrapping_add(1);
         self.bytes = cluttered_wire_frame(self.seq);

@@ -3,9 +3,10 @@
 //!
 //! Every reading sweeps its cone in arcs of `n` points, where `n` depends only on the
 //! arc's radius, and every arc of `n` points has the same directions and the same
-//! angle weights γ(θ) = 1 − (θ/half-angle)². So the sines, cosines and weights are
-//! tabled per `n`, by the very same floating-point operations that made them per
-//! reading, and the map computes exactly what it computed before, bit for bit. An `n`
+//! angle weights γ(θ) = 1 − (θ/half-angle)². So the sines, cosines and weights, and
+//! the evidence each point weighs (`free · γ`, `occupied · γ · γ`), are tabled per `n`,
+//! by the very same floating-point operations that made them per reading, and the map
+//! computes exactly what it computed before, bit for bit. An `n`
 //! beyond the tables (a configuration with a very fine grid or a very long reliable
 //! range) is computed on the spot, the same way.
 

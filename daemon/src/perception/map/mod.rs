@@ -547,9 +547,9 @@ impl EvidenceMap {
         })
     }
 
-    /// Adds evidence to world cell `(ix, iy)` at storage `slot`, once per reading: the
-    /// reading's evidence `delta`, its weight and the decay as seen at its time; `unfree`
-    /// first takes a free cell back to unknown.
+    /// Adds evidence to the world cell of [`key`] `k` at storage `slot`, once per
+    /// reading: the reading's evidence `delta`, its weight and the decay as seen at its
+    /// time; `unfree` first takes a free cell back to unknown.
     fn add(
         &mut self,
         slot: usize,
