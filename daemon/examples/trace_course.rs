@@ -1,7 +1,10 @@
 //! Prints a scenario's closed-loop run every half second: pose, twist, force and threat,
 //! and the oracle's force and threat from the true world (SPEC §11.2).
 //!
-//! `cargo run -p hapticd --release --example trace_course -- doorway exact worst_case trim linear`
+//! `cargo run -p hapticd --release --example trace_course -- doorway exact worst_case trim linear [smooth|rough]`
+//! (the last: the surfaces, default the scenario's own). With `DUMP_AT=<tick>` it also
+//! prints, at that tick (ms), each sensor's first candidate and the map's log-odds on a
+//! 5 cm grid of the base frame around the threat (or ahead, without one).
 use hapticd::config::{BearingMode, Config, LawKind, ModelKind};
 use hapticd::sim::{closed_loop::ClosedLoop, scenario::Scenario};
 
@@ -26,14 +29,25 @@ fn main() {
         "staircase" => LawKind::Staircase,
         _ => LawKind::Linear,
     };
-    let scenario = Scenario::builtin(&arg(0, "doorway")).expect("scenario");
+    let mut scenario = Scenario::builtin(&arg(0, "doorway")).expect("scenario");
+    match arg(5, "").as_str() {
+        "rough" => scenario = scenario.with_surface(hapticd::sim::world::Surface::Rough),
+        "smooth" => scenario = scenario.with_surface(hapticd::sim::world::Surface::Smooth),
+        _ => {}
+    }
     let mut run = ClosedLoop::new(&scenario, &config)
         .expect("loop")
         .with_oracle(&config);
+    let dump_at = std::env::var("DUMP_AT")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok());
     let mut k = 0u64;
     while !run.over() {
         let s = *run.tick();
         k += 1;
+        if dump_at == Some(k) {
+            dump(&run);
+        }
         if k.is_multiple_of(500) {
             let p = run.sim().pose();
             let t = run.sim().twist();
@@ -62,4 +76,38 @@ fn main() {
         }
     }
     println!("{:?}", run.outcome());
+}
+
+/// The first candidate of each sensor, and the map's log-odds around the threat.
+fn dump(run: &ClosedLoop) {
+    let now = hapticd::sim::closed_loop::EPOCH_NS + run.sim().time_ns();
+    let perception = run.perception();
+    let pose = perception.pose_at(now);
+    for o in perception.obstacles().iter() {
+        println!(
+            "s{} r {:.3} pt ({:.3} {:.3}) path {:?}",
+            o.reading.sensor, o.reading.range_m, o.point.x, o.point.y, o.assessment.path_length_m
+        );
+    }
+    let centre = run
+        .snapshot()
+        .threat
+        .map_or(nalgebra::Point2::new(1.0, 0.0), |t| t.point);
+    print!("  y \\ x");
+    for i in -6..=6 {
+        print!("{:6.2}", centre.x + f64::from(i) * 0.05);
+    }
+    println!();
+    for j in (-8..=8).rev() {
+        let y = centre.y + f64::from(j) * 0.05;
+        print!("{y:7.2}");
+        for i in -6..=6 {
+            let x = centre.x + f64::from(i) * 0.05;
+            let l = perception
+                .map()
+                .log_odds(pose * nalgebra::Point2::new(x, y), now);
+            print!("{l:6.1}");
+        }
+        println!();
+    }
 }
