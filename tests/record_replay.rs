@@ -19,7 +19,7 @@ fn a_recording_replays_identically_and_agrees_with_the_live_run() {
     let mut daemon = scene.daemon(&config, &["--record", recording.to_str().unwrap()]);
     // A wall coming closer, then the twist turning away.
     let feeder = Feeder::start(pty.writer(), Duration::from_millis(50), |seq| {
-        wall_frame(seq, (1.6 - 0.005 * f64::from(seq)).max(0.3))
+        wall_frame(seq, (1.2 - 0.005 * f64::from(seq)).max(0.3))
     });
     daemon.log.wait_for("a report with frames", |l| {
         l.contains("stats #") && !l.contains("frames_ok=0 ")

@@ -96,7 +96,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (13, 176),
+        (19, 176),
         "update the README's account"
     );
     let hit: Vec<&str> = shipped
@@ -104,14 +104,9 @@ fn every_run_is_scored_and_has_its_free_time() {
         .filter(|r| r.collided)
         .map(|r| r.scenario.as_str())
         .collect();
-    let hit_in = [
-        "chair_in_path",
-        "dowel_three_inch",
-        "sideways_to_wall",
-        "wall_angle_30",
-    ];
+    let hit_in = ["chair_in_path", "dowel_three_inch", "sideways_to_wall"];
     assert!(
-        hit.len() == 18 && hit.iter().all(|s| hit_in.contains(s)),
+        hit.len() == 14 && hit.iter().all(|s| hit_in.contains(s)),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place

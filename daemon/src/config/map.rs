@@ -47,8 +47,14 @@ pub struct MapConfig {
     /// person who has gone while the platform stands before the gap (the course's
     /// person_steps_in is then not finished).
     pub unobserved_decay: Option<f64>,
-    /// Width of the band of occupied evidence at the measured range (m).
+    /// Width of the band of occupied evidence behind the measured range (m): the range
+    /// is the nearest echo, so the band starts there.
     pub band: f64,
+    /// How sharply an echo's occupied evidence goes to the cells of its band that the
+    /// map already holds likeliest occupied (conflict resolution, Moravec & Elfes 1985): a band
+    /// cell takes (p / p_peak)^conflict of it, p the cell's probability of being
+    /// occupied and p_peak that of the likeliest band cell; 0: every cell alike.
+    pub conflict: f64,
     /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
     pub reliable_range: f64,
     /// Range at which a reading's evidence has fallen to half its weight (m): far echoes
@@ -73,6 +79,7 @@ impl Default for MapConfig {
             decay: 2.0,
             unobserved_decay: None,
             band: 0.1,
+            conflict: 4.0,
             reliable_range: 4.0,
             range_half_weight: 4.0,
             clock_window: 2.0,
@@ -145,6 +152,7 @@ impl MapConfig {
             );
         }
         v.positive(format!("{key}.band"), self.band);
+        v.within(format!("{key}.conflict"), self.conflict, 0.0..=16.0);
         v.positive(format!("{key}.reliable_range"), self.reliable_range);
         v.positive(format!("{key}.range_half_weight"), self.range_half_weight);
         v.positive(format!("{key}.clock_window"), self.clock_window);

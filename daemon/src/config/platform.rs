@@ -160,7 +160,8 @@ pub struct SonarConfig {
     /// Half-angle of pattern C (degrees).
     pub half_angle_c_deg: f64,
     /// Half-angle of pattern D, the datasheet's 11-inch board (degrees): the cone of
-    /// large targets (walls, boxes). Only the simulator uses it (SPEC §11.1).
+    /// large targets (walls, boxes): the simulator's (SPEC §11.1), and the widest cone an
+    /// echo may come from, which the evidence map's band and arcs span (SPEC §5.1).
     pub half_angle_d_deg: f64,
 }
 

@@ -627,36 +627,54 @@ mod tests {
         assert!(occupied_at > 0, "{occupied_at}");
     }
 
-    /// The 1.4 m corridor with rough walls, 0.42 m from the sensors each side: every
-    /// side sensor hears its wall at the edge of its cone nearest to the wall's normal
-    /// (0.42 m / sin of that edge's angle to the wall), the front and back pairs see
-    /// down the corridor.
+    /// The 1.4 m corridor with rough walls, its sides 0.42 m from the side sensors: each
+    /// sensor hears the nearer wall at the edge of its cone nearest to the wall's normal,
+    /// the cone of a wall being pattern D's (40°, as the simulator hears it): the
+    /// distance from the sensor to that wall over the sine of the edge's angle to it.
+    /// The front and back pairs too, about a metre ahead and behind.
     fn corridor(_: u64) -> [f64; 12] {
-        let at = |deg: f64| 0.42 / deg.to_radians().sin();
+        let c = Config::default();
+        let d = c.sonar.half_angle_d_deg;
         let mut v = [6.4; 12];
-        // Sensors 7 and 10 (±30°) and 4 and 1 (±150°): edge at 60° to the wall.
-        for i in [0, 3, 6, 9] {
-            v[i] = at(60.0);
-        }
-        // Sensors 6 and 11 (±45°) and 5 and 12 (±135°): edge at 75°.
-        for i in [4, 5, 10, 11] {
-            v[i] = at(75.0);
+        for (i, s) in c.platform.sensors.iter().enumerate() {
+            // The wall on the side the beam leans to, and the edge nearest its normal.
+            let (wall, normal) = if s.heading_deg.to_radians().sin() >= 0.0 {
+                (0.7 - s.y, 90.0)
+            } else {
+                (0.7 + s.y, -90.0)
+            };
+            let off = (normal - s.heading_deg + 540.0) % 360.0 - 180.0;
+            let edge = off.abs().min(d).copysign(off);
+            let to_wall = (90.0 - (off - edge).abs()).to_radians().sin();
+            v[i] = wall / to_wall;
         }
         v
     }
 
+    /// The side and diagonal sensors hear their walls within half a metre; the map
+    /// keeps those echoes out of the path. What it cannot clear is the front pair's
+    /// horizon: they too hear the walls, a metre ahead at their cones' edges, so
+    /// nothing beyond is seen, and the worst case over their arcs stays (SPEC §5.1:
+    /// unknown cells on a current arc are judged), about 0.9 m along the path.
     #[test]
     fn in_the_corridor_the_map_keeps_the_side_walls_out_of_the_path() {
         let twist = Twist::new(0.5, 0.0, 0.0);
         let mut p = Perception::new(&Config::default());
         let now = drive(&mut p, twist, 30, corridor);
-        assert!(p.evaluate(now).is_none(), "{:?}", p.evaluate(now));
-        // The worst case without the trim puts the cone's edge in the path.
+        let horizon = corridor(0)[7];
+        assert!((1.0..1.05).contains(&horizon), "{horizon}");
+        let threat = p.evaluate(now);
+        assert!(
+            threat.is_none_or(|t| [8, 9].contains(&t.sensor) && t.path_length_m > 0.85),
+            "{threat:?}"
+        );
+        // The worst case without the trim puts a side cone's edge in the path.
         let mut config = readings_config();
         config.collision.free_space_trim = false;
         let mut r = Perception::new(&config);
         let now = drive(&mut r, twist, 30, corridor);
-        assert!(r.evaluate(now).is_some());
+        let threat = r.evaluate(now);
+        assert!(threat.is_some_and(|t| t.path_length_m < 0.5), "{threat:?}");
     }
 
     #[test]

@@ -5,13 +5,21 @@
 //! One reading of a wide-beam sonar says: nothing nearer than r anywhere in the cone,
 //! and something at r somewhere on the arc. Many readings from several poses and
 //! sensors say where (Moravec & Elfes 1985; ROS's range_sensor_layer). Each reading
-//! adds free evidence inside its cone before the range and occupied evidence on a band
-//! at the range, weighted by the angle off the axis, γ(θ) = 1 − (θ/half-angle)²
-//! (range_sensor_layer), and by the range, 1 / (1 + (ρ/`range_half_weight`)²). The
-//! occupied evidence is weighted by γ² rather than γ: the echo comes from one point of
-//! the arc, and a point at the cone's edge is heard only if the target is big, where
-//! a neighbour's cone looks through it too; free space is vouched for by the whole
-//! cone. A reading at or beyond `reliable_range` clears its cone out to that range.
+//! adds free evidence inside its cone up to the range and occupied evidence on a band
+//! behind it (the range is the nearest echo: nothing is nearer, and the band's near
+//! edge is the surface, not `band / 2` before it), weighted by the angle off the axis,
+//! γ(θ) = 1 − (θ/half-angle)² (range_sensor_layer), and by the range,
+//! 1 / (1 + (ρ/`range_half_weight`)²). The two cones differ: free space is vouched for
+//! in `sonar.pattern`'s cone, where a modest target would have been heard, while the
+//! echo may come from anywhere in the widest pattern, D's (`sonar.half_angle_d_deg`:
+//! the datasheet's board, so a wall is heard that far off the axis); the band and the
+//! arc span D's cone. The occupied evidence is weighted by γ² rather than γ: the echo
+//! comes from one point of the arc, and a point at the cone's edge is heard only if
+//! the target is big, where a neighbour's cone looks through it too. It is shared out
+//! along the band by conflict resolution (`conflict`): a cell takes
+//! (p / p_peak)^conflict of it, so an echo that a known obstacle explains does not
+//! raise the rest of its arc. A reading at or beyond `reliable_range` clears its cone
+//! out to that range.
 //!
 //! An echo whose whole arc the map holds free contradicts it: something has moved in
 //! (someone stepped in front, or a thin post first heard near an axis), and it is
@@ -182,6 +190,10 @@ struct Params {
     reliable_range: f64,
     range_half_weight: f64,
     half_angle: f64,
+    /// The widest cone an echo can come from, pattern D's: the band and the arc span it.
+    echo_half_angle: f64,
+    /// How sharply an echo's occupied evidence goes to the likeliest cells of its band.
+    conflict: Conflict,
     min_range: f64,
     stale_after_ns: u64,
     rank: RankBy,
@@ -207,9 +219,58 @@ impl Params {
             reliable_range: m.reliable_range.min(s.max_range),
             range_half_weight: m.range_half_weight,
             half_angle: s.half_angle(s.pattern),
+            echo_half_angle: s.half_angle_d_deg.to_radians(),
+            conflict: Conflict::of(m.conflict),
             min_range: s.min_range,
             stale_after_ns: crate::time::secs_to_ns(config.perception.stale_after),
             rank: config.collision.rank,
+        }
+    }
+}
+
+/// How a point on a reading's band takes its evidence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OnBand {
+    /// Something moved in: a free cell is first taken back to unknown.
+    unfree: bool,
+    /// The conflict resolution's (1 + e^−l_peak, conflict), or none (every band cell
+    /// alike).
+    peak: Option<(f32, Conflict)>,
+}
+
+/// `perception.map.conflict`, as the band's evidence is shared out by it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Conflict {
+    /// 0: every band cell alike.
+    Off,
+    /// A whole power, taken by multiplications (the default, 4).
+    Whole(u32),
+    Power(f32),
+}
+
+impl Conflict {
+    fn of(k: f64) -> Self {
+        if k == 0.0 {
+            Self::Off
+        } else if k.fract() == 0.0 {
+            Self::Whole(k as u32)
+        } else {
+            Self::Power(k as f32)
+        }
+    }
+
+    /// `ratio` (in [0, 1]) to this power.
+    fn share(self, ratio: f32) -> f32 {
+        match self {
+            Self::Off => 1.0,
+            Self::Whole(k) => {
+                let mut s = ratio;
+                for _ in 1..k {
+                    s *= ratio;
+                }
+                s
+            }
+            Self::Power(k) => ratio.powf(k),
         }
     }
 }
@@ -223,15 +284,15 @@ struct Candidate {
 }
 
 /// The half-angle and the largest point counts of the arcs the map takes: swept ones
-/// out to the reliable range plus half the band (an echo's band ends there), at the
-/// resolution; looked-at ones out to the reliable range at half the resolution. One
-/// more of each, against rounding.
-fn arc_sizes(p: &Params) -> (f64, usize, usize) {
-    let a = p.half_angle;
+/// out to the reliable range plus the band (an echo's band ends there), at the
+/// resolution; looked-at ones out to the reliable range at half the resolution, for a
+/// cone of half-angle `a` (the free cone's or the echo's). One more of each, against
+/// rounding.
+fn arc_sizes(p: &Params, a: f64) -> (f64, usize, usize) {
     let points = |rho: f64, step: f64| ((2.0 * a * rho / step).ceil().max(1.0) as usize) + 2;
     (
         a,
-        points(p.reliable_range + p.band / 2.0, p.resolution),
+        points(p.reliable_range + p.band, p.resolution),
         points(p.reliable_range, p.resolution / 2.0),
     )
 }
@@ -257,8 +318,8 @@ fn evidence_of(p: &Params) -> Evidence {
 }
 
 /// The tabled arcs of a map's settings.
-fn arcs_of(p: &Params) -> Arcs {
-    let (a, sweep, direct) = arc_sizes(p);
+fn arcs_of(p: &Params, a: f64) -> Arcs {
+    let (a, sweep, direct) = arc_sizes(p, a);
     Arcs::new(a, evidence_of(p), sweep, direct)
 }
 
@@ -284,6 +345,8 @@ pub struct EvidenceMap {
     /// The tag of the reading being taken (1 ..= [`TAG_MASK`]).
     tag: u32,
     arcs: Arcs,
+    /// The arcs of the echo's cone.
+    echo_arcs: Arcs,
     decay: Decay,
     /// Where an arc beyond the tables is swept (kept, so it is allocated once).
     spare_arc: Vec<SweepPoint>,
@@ -309,7 +372,8 @@ impl EvidenceMap {
             tabled: None,
             looked_ns: 0,
             tag: 0,
-            arcs: arcs_of(&params),
+            arcs: arcs_of(&params, params.half_angle),
+            echo_arcs: arcs_of(&params, params.echo_half_angle),
             decay: Decay::new(params.decay_ns, params.watch_ns, params.unobserved_decay_ns),
             spare_arc: Vec::new(),
             latest: [None; MAX_SENSORS_IN_RING],
@@ -325,10 +389,14 @@ impl EvidenceMap {
         if side != self.side || params.resolution != self.params.resolution {
             *self = Self::new(config);
         } else {
-            if arc_sizes(&params) != arc_sizes(&self.params)
+            if arc_sizes(&params, params.half_angle)
+                != arc_sizes(&self.params, self.params.half_angle)
+                || arc_sizes(&params, params.echo_half_angle)
+                    != arc_sizes(&self.params, self.params.echo_half_angle)
                 || evidence_of(&params) != evidence_of(&self.params)
             {
-                self.arcs = arcs_of(&params);
+                self.arcs = arcs_of(&params, params.half_angle);
+                self.echo_arcs = arcs_of(&params, params.echo_half_angle);
             }
             if params.decay_ns != self.decay.decay_ns() {
                 self.decay.retime(
@@ -431,7 +499,10 @@ impl EvidenceMap {
         let (occupied_from, end) = if clear {
             (f64::INFINITY, p.reliable_range)
         } else {
-            (r - p.band / 2.0, r + p.band / 2.0)
+            // Nothing is nearer than the first echo: the band lies behind the range. (A
+            // micrometre's slack, so the ring swept at the range is on the band whatever
+            // the rounding of the steps down to it.)
+            (r - 1e-6, r + p.band)
         };
         self.latest[slot] = Some(Placed {
             range_m: r,
@@ -479,12 +550,67 @@ impl EvidenceMap {
         // Both are only read below, while the cells are written.
         let mut spare = std::mem::take(&mut self.spare_arc);
         let arcs = std::mem::take(&mut self.arcs);
+        let echo_arcs = std::mem::take(&mut self.echo_arcs);
+        let ae = p.echo_half_angle;
+        // Conflict resolution, as Moravec & Elfes (1985) weigh an arc's occupied evidence
+        // by how likely each cell still is to be occupied: the echo came from one place
+        // on its band, most likely where the map already holds an obstacle. A band cell
+        // takes (p / p_peak)^conflict of the occupied evidence, p its probability of
+        // being occupied and p_peak the likeliest band cell's (the edges' included), as
+        // seen before this reading. So an echo that a known wall explains does not raise
+        // the free or unknown cells of its arc, and an echo whose band is all unknown
+        // raises it all alike. Carried as (1 + e^−l_peak, conflict).
+        let peak = if clear || p.conflict == Conflict::Off {
+            None
+        } else {
+            let mut peak = f32::NEG_INFINITY;
+            let mut rho = end;
+            while rho >= occupied_from {
+                let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
+                let arc = match echo_arcs.sweep(n) {
+                    Some(arc) => arc,
+                    None => {
+                        spare.clear();
+                        arcs::sweep_into(ae, n, evidence_of(&p), &mut spare);
+                        &spare[..]
+                    }
+                };
+                for point in arc {
+                    let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
+                    let u = (q.x * p.per_metre - corner.0, q.y * p.per_metre - corner.1);
+                    if !(u.0 >= 0.0 && u.0 < span && u.1 >= 0.0 && u.1 < span) {
+                        continue;
+                    }
+                    // Both lie in [0, span): truncation is the floor.
+                    let (a0, a1) = (u.0 as i32, u.1 as i32);
+                    let c = &self.cells[(rows[a0 as usize] + columns[a1 as usize]) as usize];
+                    let mut l = if c.key == key(first.0 + a0, first.1 + a1) {
+                        look.apply(c.odds, c.weight)
+                    } else {
+                        0.0
+                    };
+                    if moved_in && l < 0.0 {
+                        l = 0.0;
+                    }
+                    if l > peak {
+                        peak = l;
+                    }
+                }
+                rho -= step;
+            }
+            peak.is_finite().then(|| (1.0 + (-peak).exp(), p.conflict))
+        };
         let mut rho = end;
         while rho > 0.0 {
             let on_band = rho >= occupied_from;
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
+            let (cone, a) = if on_band {
+                (&echo_arcs, ae)
+            } else {
+                (&arcs, a)
+            };
             let n = ((2.0 * a * rho / step).ceil() as usize).max(1) + 1;
-            let arc = match arcs.sweep(n) {
+            let arc = match cone.sweep(n) {
                 Some(arc) => arc,
                 None => {
                     spare.clear();
@@ -492,7 +618,10 @@ impl EvidenceMap {
                     &spare[..]
                 }
             };
-            let unfree = moved_in && on_band;
+            let band = on_band.then_some(OnBand {
+                unfree: moved_in,
+                peak,
+            });
             for point in arc {
                 let gamma = point.gamma;
                 if gamma <= 0.0 {
@@ -522,12 +651,13 @@ impl EvidenceMap {
                     delta as f32,
                     (weight, look),
                     sensor,
-                    unfree,
+                    band,
                 );
             }
             rho -= step;
         }
         self.arcs = arcs;
+        self.echo_arcs = echo_arcs;
         self.spare_arc = spare;
         self.rows = rows;
         self.columns = columns;
@@ -537,11 +667,11 @@ impl EvidenceMap {
     /// cone is free, as the decay is seen in `look`; `window` is the one around
     /// [`Self::centre`].
     fn arc_is_free(&self, window: &Window, r: f64, pose: &Isometry2<f64>, look: Look) -> bool {
-        let a = self.params.half_angle;
+        let a = self.params.echo_half_angle;
         let n = ((2.0 * a * r / self.params.resolution).ceil() as usize).max(1) + 1;
         // The ends have no weight in the model; they are not part of the echo's arc.
         (1..n - 1).all(|k| {
-            let (s, c) = self.arcs.direct(n, k);
+            let (s, c) = self.echo_arcs.direct(n, k);
             self.log_odds_in(window, pose * Point2::new(r * c, r * s), look)
                 <= self.params.free_threshold
         })
@@ -549,7 +679,7 @@ impl EvidenceMap {
 
     /// Adds evidence to the world cell of [`key`] `k` at storage `slot`, once per
     /// reading: the reading's evidence `delta`, its weight and the decay as seen at its
-    /// time; `unfree` first takes a free cell back to unknown.
+    /// time; on the band, `band` says how ([`OnBand`]).
     fn add(
         &mut self,
         slot: usize,
@@ -557,7 +687,7 @@ impl EvidenceMap {
         delta: f32,
         (weight, look): (f32, Look),
         sensor: u8,
-        unfree: bool,
+        band: Option<OnBand>,
     ) {
         let tag = self.tag;
         let (min, max) = (self.params.min, self.params.max);
@@ -573,9 +703,18 @@ impl EvidenceMap {
         // Plain comparisons rather than `max` and `clamp`, which guard against NaN at a
         // price on every point: neither the log-odds nor the weights are ever NaN.
         let mut decayed = look.apply(held.odds, held.weight);
+        let (unfree, peak) = band.map_or((false, None), |b| (b.unfree, b.peak));
         if unfree && decayed < 0.0 {
             decayed = 0.0;
         }
+        let delta = match peak {
+            // p / p_peak = (1 + e^−l_peak) / (1 + e^−l), at most 1.
+            Some((norm, k)) => {
+                let ratio = norm / (1.0 + (-decayed).exp());
+                delta * k.share(if ratio < 1.0 { ratio } else { 1.0 })
+            }
+            None => delta,
+        };
         let l = decayed + delta;
         let odds = if l < min {
             min
@@ -709,10 +848,10 @@ impl EvidenceMap {
             {
                 continue;
             }
-            let a = p.half_angle;
+            let a = p.echo_half_angle;
             let n = ((2.0 * a * pl.range_m / (r / 2.0)).ceil() as usize).max(1) + 1;
             for k in 0..n {
-                let (s, c) = self.arcs.direct(n, k);
+                let (s, c) = self.echo_arcs.direct(n, k);
                 let q = pl.pose * Point2::new(pl.range_m * c, pl.range_m * s);
                 let l = self.log_odds_in(&window, q, look);
                 if l <= p.free_threshold || l >= p.occupied_threshold {
@@ -817,6 +956,107 @@ mod tests {
             m.insert(2, 5.0, t, &behind, Point2::origin());
             t += 100 * MS;
         }
+    }
+
+    /// The log-odds at `(range, θ)` of a sensor at the origin looking along +x.
+    fn at(m: &EvidenceMap, range: f64, deg: f64, now_ns: u64) -> f32 {
+        let (s, c) = deg.to_radians().sin_cos();
+        m.log_odds(Point2::new(range * c, range * s), now_ns)
+    }
+
+    #[test]
+    fn the_band_lies_behind_the_range_and_the_way_to_it_is_free() {
+        let (mut m, config) = map(2.0);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        let free = config.perception.map.free_threshold as f32;
+        // A wall across the beam at x = 1.02 m; three readings.
+        for k in 0..3 {
+            m.insert(
+                1,
+                1.02,
+                k * 100 * MS,
+                &Isometry2::identity(),
+                Point2::origin(),
+            );
+        }
+        let now = 200 * MS;
+        // The cells the range falls in and just behind it are occupied; the cell a band
+        // half-width before it (0.97 m, in the band when it was centred on the range)
+        // is free, as nothing nearer than the first echo was heard.
+        assert!(at(&m, 1.02, 0.0, now) >= occupied);
+        assert!(at(&m, 1.08, 0.0, now) >= occupied);
+        assert!(at(&m, 0.97, 0.0, now) <= free, "{}", at(&m, 0.97, 0.0, now));
+        assert!(at(&m, 0.5, 0.0, now) <= free);
+        // Beyond the band: nothing said.
+        assert_eq!(at(&m, 1.3, 0.0, now), 0.0);
+    }
+
+    #[test]
+    fn an_echo_may_come_from_anywhere_in_the_widest_cone() {
+        // A wall heard 35° off the axis, beyond pattern C's 30° (sonar.pattern, the
+        // free cone) but inside pattern D's 40°: the band spans D's cone, so the echo
+        // is placed there too; free space only in C's.
+        let mut config = Config::default();
+        config.perception.map.conflict = 0.0;
+        let mut m = EvidenceMap::new(&config);
+        m.insert(1, 1.5, 0, &Isometry2::identity(), Point2::origin());
+        assert!(at(&m, 1.52, 35.0, 0) > 0.0);
+        assert_eq!(
+            at(&m, 1.0, 35.0, 0),
+            0.0,
+            "no free evidence outside C's cone"
+        );
+        assert!(at(&m, 1.0, 25.0, 0) < 0.0);
+        // With D's cone as narrow as C's, the band ends at 30°.
+        config.sonar.half_angle_d_deg = config.sonar.half_angle_c_deg;
+        let mut narrow = EvidenceMap::new(&config);
+        narrow.insert(1, 1.5, 0, &Isometry2::identity(), Point2::origin());
+        assert_eq!(at(&narrow, 1.52, 35.0, 0), 0.0);
+    }
+
+    #[test]
+    fn an_echo_a_known_obstacle_explains_does_not_raise_the_rest_of_its_arc() {
+        // A post at 1.5 m, 20° to the left of sensor 1's axis, made sure by sensor 2
+        // looking straight at it; the area right of sensor 1's axis seen free by sensor
+        // 3. Then sensor 1 hears the post (its nearest echo) ten times.
+        let run = |conflict: f64| {
+            let mut config = Config::default();
+            config.perception.map.conflict = conflict;
+            let occupied = config.perception.map.occupied_threshold as f32;
+            let mut m = EvidenceMap::new(&config);
+            let post = Point2::new(
+                1.5 * 20f64.to_radians().cos(),
+                1.5 * 20f64.to_radians().sin(),
+            );
+            let from = Point2::new(0.0, post.y);
+            let to_post = Isometry2::new(from.coords, 0.0);
+            let right = Isometry2::new(nalgebra::Vector2::new(0.0, -0.6), 0.0);
+            let mut t = 0;
+            for _ in 0..10 {
+                m.insert(2, post.x, t, &to_post, Point2::origin());
+                m.insert(3, 6.0, t, &right, Point2::origin());
+                t += 50 * MS;
+            }
+            assert!(m.log_odds(post, t) >= occupied);
+            for _ in 0..10 {
+                m.insert(1, 1.5, t, &Isometry2::identity(), Point2::origin());
+                t += 100 * MS;
+            }
+            (
+                at(&m, 1.52, 0.0, t),
+                m.log_odds(post, t) >= occupied,
+                occupied,
+            )
+        };
+        // Shared out by conflict resolution: the post keeps the echo, the axis, which
+        // sensor 3 saw free, is not raised to occupied.
+        let (axis, post_kept, occupied) = run(4.0);
+        assert!(post_kept);
+        assert!(axis < occupied, "{axis}");
+        // Every cell of the band alike: the axis takes the full evidence and ends up
+        // occupied, a phantom in front of the sensor.
+        let (axis, _, occupied) = run(0.0);
+        assert!(axis >= occupied, "{axis}");
     }
 
     #[test]
