@@ -121,6 +121,24 @@ impl Arcs {
             .then(|| &self.sweep[start(n)..start(n) + n])
     }
 
+    /// The swept arc of `n` ≥ 2 points: the tabled one, or one computed on the spot
+    /// into `spare`, weighing `e` (the evidence the tables weigh).
+    pub fn sweep_or<'a>(
+        &'a self,
+        n: usize,
+        e: Evidence,
+        spare: &'a mut Vec<SweepPoint>,
+    ) -> &'a [SweepPoint] {
+        match self.sweep(n) {
+            Some(arc) => arc,
+            None => {
+                spare.clear();
+                sweep_into(self.half_angle, n, e, spare);
+                &spare[..]
+            }
+        }
+    }
+
     /// (sin θ, cos θ) of point `k` < `n` of the looked-at arc of `n` ≥ 2 points.
     pub fn direct(&self, n: usize, k: usize) -> (f64, f64) {
         if (2..=self.direct_max).contains(&n) {

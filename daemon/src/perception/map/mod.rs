@@ -567,14 +567,7 @@ impl EvidenceMap {
             let mut rho = end;
             while rho >= occupied_from {
                 let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
-                let arc = match echo_arcs.sweep(n) {
-                    Some(arc) => arc,
-                    None => {
-                        spare.clear();
-                        arcs::sweep_into(ae, n, evidence_of(&p), &mut spare);
-                        &spare[..]
-                    }
-                };
+                let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
                 for point in arc {
                     let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
                     let u = (q.x * p.per_metre - corner.0, q.y * p.per_metre - corner.1);
@@ -610,14 +603,7 @@ impl EvidenceMap {
                 (&arcs, a)
             };
             let n = ((2.0 * a * rho / step).ceil() as usize).max(1) + 1;
-            let arc = match cone.sweep(n) {
-                Some(arc) => arc,
-                None => {
-                    spare.clear();
-                    arcs::sweep_into(a, n, evidence_of(&p), &mut spare);
-                    &spare[..]
-                }
-            };
+            let arc = cone.sweep_or(n, evidence_of(&p), &mut spare);
             let band = on_band.then_some(OnBand {
                 unfree: moved_in,
                 peak,
