@@ -836,7 +836,11 @@ impl EvidenceMap {
             }
             let a = p.echo_half_angle;
             let n = ((2.0 * a * pl.range_m / (r / 2.0)).ceil() as usize).max(1) + 1;
-            for k in 0..n {
+            // The ends have no weight in the model (γ = 0): they are not part of the
+            // echo's arc, here as in the moved-in test. Off the axis the arc curls
+            // towards the sensor, and its very ends reach into the stripes between the
+            // cones that no reading covers well.
+            for k in 1..n - 1 {
                 let (s, c) = self.echo_arcs.direct(n, k);
                 let q = pl.pose * Point2::new(pl.range_m * c, pl.range_m * s);
                 let l = self.log_odds_in(&window, q, look);
