@@ -160,7 +160,11 @@ fn only_the_rightful_pair_links_over_mutual_tls() {
         "a command that is not the rightful operator's reached the robot"
     );
     for (who, watch) in [("impostor", &impostor_forces), ("plain", &plain_forces)] {
-        let samples = watch.all();
+        // Its loop has run for as long as the rightful link's took (the watches started
+        // later than the daemons, and a loaded machine starts them later still).
+        let samples = watch.until(&format!("{who}'s loop running"), PATIENCE, |s| {
+            s.len() > 500
+        });
         assert!(samples.len() > 500, "{who}'s loop runs: {}", samples.len());
         assert!(
             samples.iter().all(stale_link),

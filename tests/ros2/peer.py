@@ -374,9 +374,14 @@ def publishers(session, domain):
 def attachments(port, domain):
     session = client(port)
     lock = threading.Lock()
+    # A callback already under way when the subscriber is undeclared may still run
+    # after it: once the publishers are said, it says nothing, so they stay last.
+    done = [False]
 
     def on(sample):
         with lock:
+            if done[0]:
+                return
             say({"key": str(sample.key_expr), "attachment": raw_attachment(sample),
                  "received_ns": time.time_ns()})
 
@@ -385,6 +390,7 @@ def attachments(port, domain):
     wait_stdin()
     sub.undeclare()
     with lock:
+        done[0] = True
         say({"publishers": publishers(session, domain)})
     session.close()
 
