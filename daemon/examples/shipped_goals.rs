@@ -6,7 +6,7 @@
 //! (`--runs`: also every run that misses a goal, with the goals it misses)
 use hapticd::config::Config;
 use hapticd::sim::scenario::Scenario;
-use hapticd::tools::course::{Baseline, LAWS, SURFACES, Setup, goal_misses, run_one};
+use hapticd::tools::course::{Setup, goal_misses, goal_of, run_setups};
 use std::collections::BTreeMap;
 
 fn main() {
@@ -16,38 +16,15 @@ fn main() {
         Some(path) => Config::load(std::path::Path::new(path)).expect("config"),
         None => Config::default(),
     };
-    let mut jobs = Vec::new();
-    for name in Scenario::list() {
-        let s = Scenario::builtin(&name).expect("scenario");
-        let baseline = Baseline::of(&config, &s).expect("baseline");
-        for surface in SURFACES {
-            for law in LAWS {
-                jobs.push((s.with_surface(surface), law, baseline));
-            }
-        }
-    }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let rows = std::sync::Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..2 {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some((s, law, b)) = jobs.get(i) else {
-                        break;
-                    };
-                    let row = run_one(&config, s, Setup::Shipped, *law, *b).expect("run");
-                    rows.lock().unwrap().push((i, row));
-                }
-            });
-        }
-    });
-    let mut rows = rows.into_inner().unwrap();
-    rows.sort_by_key(|(i, _)| *i);
+    let scenarios: Vec<Scenario> = Scenario::list()
+        .iter()
+        .map(|n| Scenario::builtin(n).expect("scenario"))
+        .collect();
+    let rows = run_setups(&config, &scenarios, &[Setup::Shipped], 2).expect("run");
     let mut per_goal: BTreeMap<String, u32> = BTreeMap::new();
     let mut per_scenario: BTreeMap<String, (f64, f64, u32, u32)> = BTreeMap::new();
     let (mut phantom, mut missed) = (0.0, 0.0);
-    for (_, r) in &rows {
+    for r in &rows {
         if runs && !goal_misses(r).is_empty() {
             println!(
                 "{} {:?} {:?}: {}",
@@ -65,15 +42,7 @@ fn main() {
         e.2 += u32::from(r.collided);
         e.3 += u32::from(r.finished);
         for m in goal_misses(r) {
-            let g = if m.ends_with("free time") {
-                "free_time".to_string()
-            } else if m.ends_with("clear course") {
-                "clear_mean_force".to_string()
-            } else if m.ends_with("one approach") {
-                "onsets".to_string()
-            } else {
-                m.split_whitespace().next().unwrap_or("").to_string()
-            };
+            let g = goal_of(&m).unwrap_or("other").to_string();
             *per_goal.entry(g).or_default() += 1;
         }
     }

@@ -11,7 +11,7 @@
 
 use hapticd::config::Config;
 use hapticd::sim::scenario::Scenario;
-use hapticd::tools::course::{Row, goal_misses, run_all};
+use hapticd::tools::course::{Row, Setup, goal_misses, goal_of, run_setups};
 
 fn shipped_course() -> Vec<Row> {
     let scenarios: Vec<Scenario> = Scenario::list()
@@ -19,11 +19,7 @@ fn shipped_course() -> Vec<Row> {
         .map(|n| Scenario::builtin(n).unwrap())
         .collect();
     assert!(!scenarios.is_empty());
-    run_all(&Config::default(), &scenarios, 2)
-        .unwrap()
-        .into_iter()
-        .filter(|r| r.shipped)
-        .collect()
+    run_setups(&Config::default(), &scenarios, &[Setup::Shipped], 2).unwrap()
 }
 
 /// The runs that miss a goal today, and which goals: `course_goals.known`, one run a
@@ -35,23 +31,7 @@ const KNOWN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/course_goals.kno
 
 /// The goal a miss of [`goal_misses`] is about, without its numbers.
 fn goal(miss: &str) -> &'static str {
-    if miss.starts_with("collision") {
-        "collision"
-    } else if miss.starts_with("phantom") {
-        "phantom"
-    } else if miss.starts_with("missed") {
-        "missed"
-    } else if miss.ends_with("free time") {
-        "free_time"
-    } else if miss == "not finished" {
-        "not_finished"
-    } else if miss.ends_with("clear course") {
-        "clear_mean_force"
-    } else if miss.ends_with("one approach") {
-        "onsets"
-    } else {
-        panic!("a goal this test does not know: {miss}")
-    }
+    goal_of(miss).unwrap_or_else(|| panic!("a goal this test does not know: {miss}"))
 }
 
 #[test]

@@ -343,6 +343,17 @@ pub fn run_all(
     scenarios: &[Scenario],
     threads: usize,
 ) -> Result<Vec<Row>, crate::sim::SimError> {
+    run_setups(base, scenarios, &setups(), threads)
+}
+
+/// [`run_all`] for the given setups only (in their order), such as the shipped one
+/// alone, as the issue-10 goals judge it.
+pub fn run_setups(
+    base: &Config,
+    scenarios: &[Scenario],
+    setups: &[Setup],
+    threads: usize,
+) -> Result<Vec<Row>, crate::sim::SimError> {
     let baselines: Vec<Baseline> = parallel(scenarios, threads, |s| Baseline::of(base, s))
         .into_iter()
         .collect::<Result<_, _>>()?;
@@ -362,12 +373,17 @@ pub fn run_all(
         Setup::Reference(_) if setup.config(base) == shipped => Setup::Shipped,
         other => other,
     };
+    // Each setup that is run, once.
+    let mut run: Vec<Setup> = Vec::with_capacity(setups.len());
+    for &setup in setups {
+        if !run.contains(&runs_as(setup)) {
+            run.push(runs_as(setup));
+        }
+    }
     let jobs: Vec<(usize, Setup, LawKind)> = (0..variants.len())
         .flat_map(|v| {
-            setups()
-                .into_iter()
-                .filter(move |&s| runs_as(s) == s)
-                .flat_map(move |s| LAWS.iter().map(move |&l| (v, s, l)))
+            run.iter()
+                .flat_map(move |&s| LAWS.iter().map(move |&l| (v, s, l)))
         })
         .collect();
     let done = parallel(&jobs, threads, |&(v, setup, law)| {
@@ -378,9 +394,9 @@ pub fn run_all(
     for (job, row) in jobs.iter().zip(done) {
         by_job.push((*job, row?));
     }
-    let mut rows = Vec::with_capacity(variants.len() * setups().len() * LAWS.len());
+    let mut rows = Vec::with_capacity(variants.len() * setups.len() * LAWS.len());
     for v in 0..variants.len() {
-        for setup in setups() {
+        for &setup in setups {
             for &law in &LAWS {
                 let job = (v, runs_as(setup), law);
                 if let Some((_, row)) = by_job.iter().find(|(j, _)| *j == job) {
@@ -392,6 +408,28 @@ pub fn run_all(
         }
     }
     Ok(rows)
+}
+
+/// The goal a miss of [`goal_misses`] is about, without its numbers: "collision",
+/// "phantom", "missed", "free_time", "not_finished", "clear_mean_force" or "onsets".
+pub fn goal_of(miss: &str) -> Option<&'static str> {
+    Some(if miss.starts_with("collision") {
+        "collision"
+    } else if miss.starts_with("phantom") {
+        "phantom"
+    } else if miss.starts_with("missed") {
+        "missed"
+    } else if miss.ends_with("free time") {
+        "free_time"
+    } else if miss == "not finished" {
+        "not_finished"
+    } else if miss.ends_with("clear course") {
+        "clear_mean_force"
+    } else if miss.ends_with("one approach") {
+        "onsets"
+    } else {
+        return None;
+    })
 }
 
 /// The goals of issue 10 for one run of the shipped configuration (SPEC §11.2):
