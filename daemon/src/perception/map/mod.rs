@@ -228,6 +228,39 @@ impl Params {
     }
 }
 
+/// The window as a reading sweeps it: its first world cell, as an index pair and as
+/// floats, its span in cells and the cells per metre.
+#[derive(Debug, Clone, Copy)]
+struct Sweep {
+    first: (i32, i32),
+    corner: (f64, f64),
+    span: f64,
+    per_metre: f64,
+}
+
+impl Sweep {
+    /// The storage slot and [`key`] of the cell of `q` (odometry frame), if the window
+    /// holds it; `rows` and `columns` are the window's slot tables.
+    #[inline(always)]
+    fn cell(&self, q: Point2<f64>, rows: &[u32], columns: &[u32]) -> Option<(usize, u32)> {
+        // The cell counted from the window's corner: in the window iff both lie in
+        // [0, span) (a NaN in neither), and then truncation is the floor.
+        let u = (
+            q.x * self.per_metre - self.corner.0,
+            q.y * self.per_metre - self.corner.1,
+        );
+        if !(u.0 >= 0.0 && u.0 < self.span && u.1 >= 0.0 && u.1 < self.span) {
+            return None;
+        }
+        // SAFETY: both lie in [0, span), and span ≤ 801 fits an i32.
+        let (a0, a1) = unsafe { (u.0.to_int_unchecked::<i32>(), u.1.to_int_unchecked::<i32>()) };
+        Some((
+            (rows[a0 as usize] + columns[a1 as usize]) as usize,
+            key(self.first.0 + a0, self.first.1 + a1),
+        ))
+    }
+}
+
 /// How a point on a reading's band takes its evidence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct OnBand {
@@ -525,7 +558,12 @@ impl EvidenceMap {
         // the first is at `first_slot + u` modulo the side), tabled again only when
         // the window has moved.
         let first = (centre.0 - self.half, centre.1 - self.half);
-        let corner = (f64::from(first.0), f64::from(first.1));
+        let grid = Sweep {
+            first,
+            corner: (f64::from(first.0), f64::from(first.1)),
+            span: f64::from(2 * self.half + 1),
+            per_metre: p.per_metre,
+        };
         if self.tabled != Some(first) {
             let n = self.side as i32;
             let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
@@ -538,7 +576,6 @@ impl EvidenceMap {
         }
         let rows = std::mem::take(&mut self.rows);
         let columns = std::mem::take(&mut self.columns);
-        let span = f64::from(2 * self.half + 1);
         let a = p.half_angle;
         self.decay
             .rebase(stamp_ns, self.cells.iter_mut().map(|c| &mut c.weight));
@@ -570,14 +607,11 @@ impl EvidenceMap {
                 let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
                 for point in arc {
                     let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
-                    let u = (q.x * p.per_metre - corner.0, q.y * p.per_metre - corner.1);
-                    if !(u.0 >= 0.0 && u.0 < span && u.1 >= 0.0 && u.1 < span) {
+                    let Some((slot, k)) = grid.cell(q, &rows, &columns) else {
                         continue;
-                    }
-                    // Both lie in [0, span): truncation is the floor.
-                    let (a0, a1) = (u.0 as i32, u.1 as i32);
-                    let c = &self.cells[(rows[a0 as usize] + columns[a1 as usize]) as usize];
-                    let mut l = if c.key == key(first.0 + a0, first.1 + a1) {
+                    };
+                    let c = &self.cells[slot];
+                    let mut l = if c.key == k {
                         look.apply(c.odds, c.weight)
                     } else {
                         0.0
@@ -620,25 +654,10 @@ impl EvidenceMap {
                 } else {
                     point.free * w
                 };
-                let q = pose * local;
-                // The cell counted from the window's corner: in the window iff both
-                // lie in [0, span) (a NaN in neither), and then truncation is the floor.
-                let u = (q.x * p.per_metre - corner.0, q.y * p.per_metre - corner.1);
-                if !(u.0 >= 0.0 && u.0 < span && u.1 >= 0.0 && u.1 < span) {
+                let Some((slot, k)) = grid.cell(pose * local, &rows, &columns) else {
                     continue;
-                }
-                // SAFETY: both lie in [0, span), and span ≤ 801 fits an i32.
-                let (a0, a1) =
-                    unsafe { (u.0.to_int_unchecked::<i32>(), u.1.to_int_unchecked::<i32>()) };
-                let slot = rows[a0 as usize] + columns[a1 as usize];
-                self.add(
-                    slot as usize,
-                    key(first.0 + a0, first.1 + a1),
-                    delta as f32,
-                    (weight, look),
-                    sensor,
-                    band,
-                );
+                };
+                self.add(slot, k, delta as f32, (weight, look), sensor, band);
             }
             rho -= step;
         }
@@ -1009,10 +1028,10 @@ mod tests {
         // A post at 1.5 m, 20° to the left of sensor 1's axis, made sure by sensor 2
         // looking straight at it; the area right of sensor 1's axis seen free by sensor
         // 3. Then sensor 1 hears the post (its nearest echo) ten times.
+        let occupied = Config::default().perception.map.occupied_threshold as f32;
         let run = |conflict: f64| {
             let mut config = Config::default();
             config.perception.map.conflict = conflict;
-            let occupied = config.perception.map.occupied_threshold as f32;
             let mut m = EvidenceMap::new(&config);
             let post = Point2::new(
                 1.5 * 20f64.to_radians().cos(),
@@ -1032,20 +1051,16 @@ mod tests {
                 m.insert(1, 1.5, t, &Isometry2::identity(), Point2::origin());
                 t += 100 * MS;
             }
-            (
-                at(&m, 1.52, 0.0, t),
-                m.log_odds(post, t) >= occupied,
-                occupied,
-            )
+            (at(&m, 1.52, 0.0, t), m.log_odds(post, t) >= occupied)
         };
         // Shared out by conflict resolution: the post keeps the echo, the axis, which
         // sensor 3 saw free, is not raised to occupied.
-        let (axis, post_kept, occupied) = run(4.0);
+        let (axis, post_kept) = run(4.0);
         assert!(post_kept);
         assert!(axis < occupied, "{axis}");
         // Every cell of the band alike: the axis takes the full evidence and ends up
         // occupied, a phantom in front of the sensor.
-        let (axis, _, occupied) = run(0.0);
+        let (axis, _) = run(0.0);
         assert!(axis >= occupied, "{axis}");
     }
 
