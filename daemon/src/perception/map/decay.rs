@@ -73,7 +73,8 @@ impl Look {
         // and the inverse are finite.
         let x = w * self.inverse;
         let x = if x > 1.0 { 1.0 } else { x };
-        if x >= self.watched || self.power == 1.0 {
+        // The plain decay first: the same for every cell of a look, so well predicted.
+        if self.power == 1.0 || x >= self.watched {
             x
         } else {
             // 0^0 = 1: a weight gone to 0 keeps what it held when it does not fade.

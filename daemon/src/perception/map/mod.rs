@@ -46,7 +46,10 @@
 //! a multiplication per cell; a swept point's cell is found by one multiplication per
 //! axis, counted from the window's corner (so the window test and the floor are one
 //! range test and a truncation), and its storage slot from two small tables of the
-//! window's rows and columns, without a division; a cell is 16 bytes on one cache line
+//! window's rows and columns, without a division; each ring's points are found first
+//! and its cells updated after, so many cells' loads are under way at once, and the
+//! band's points are found once, for the conflict resolution's peak and its evidence
+//! alike; a cell is 16 bytes on one cache line
 //! (its world cell kept as a 32-bit key, its tag and sensor in one word); the NaN-safe
 //! `min`, `max` and `clamp` give way to plain comparisons; and the threat's scan reads
 //! a dense byte a cell, 1 where the raw log-odds reach the threshold, eight cells at a
@@ -261,6 +264,15 @@ impl Sweep {
     }
 }
 
+/// A swept point of one ring: its cell's storage slot and [`key`], and the evidence it
+/// adds there.
+#[derive(Debug, Clone, Copy)]
+struct RingCell {
+    slot: u32,
+    key: u32,
+    delta: f32,
+}
+
 /// How a point on a reading's band takes its evidence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct OnBand {
@@ -350,6 +362,16 @@ fn evidence_of(p: &Params) -> Evidence {
     }
 }
 
+/// Room for the longest band's points: its rings, one a cell apart, over the echo's
+/// cone, at the longest tabled arc.
+fn ring_capacity(p: &Params) -> usize {
+    let rings = (p.band / p.resolution).ceil() as usize + 2;
+    rings
+        * arc_sizes(p, p.echo_half_angle)
+            .1
+            .max(arc_sizes(p, p.half_angle).1)
+}
+
 /// The tabled arcs of a map's settings.
 fn arcs_of(p: &Params, a: f64) -> Arcs {
     let (a, sweep, direct) = arc_sizes(p, a);
@@ -383,6 +405,9 @@ pub struct EvidenceMap {
     decay: Decay,
     /// Where an arc beyond the tables is swept (kept, so it is allocated once).
     spare_arc: Vec<SweepPoint>,
+    /// One free ring's swept points, or the band's (allocated once for the longest
+    /// band; it grows only for an arc beyond the tables).
+    ring: Vec<RingCell>,
     latest: [Option<Placed>; MAX_SENSORS_IN_RING],
     newest_ns: u64,
     /// The platform's cell at the last reading: the window's centre.
@@ -409,6 +434,7 @@ impl EvidenceMap {
             echo_arcs: arcs_of(&params, params.echo_half_angle),
             decay: Decay::new(params.decay_ns, params.watch_ns, params.unobserved_decay_ns),
             spare_arc: Vec::new(),
+            ring: Vec::with_capacity(ring_capacity(&params)),
             latest: [None; MAX_SENSORS_IN_RING],
             newest_ns: 0,
             centre: (0, 0),
@@ -597,21 +623,28 @@ impl EvidenceMap {
         // seen before this reading. So an echo that a known wall explains does not raise
         // the free or unknown cells of its arc, and an echo whose band is all unknown
         // raises it all alike. Carried as (1 + e^−l_peak, conflict).
-        let peak = if clear || p.conflict == Conflict::Off {
-            None
-        } else {
-            let mut peak = f32::NEG_INFINITY;
-            let mut rho = end;
-            while rho >= occupied_from {
-                let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
-                let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
-                for point in arc {
-                    let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
-                    let Some((slot, k)) = grid.cell(q, &rows, &columns) else {
-                        continue;
-                    };
+        // Ring by ring, from the band's far edge in, so a cell on the band takes the
+        // band's evidence; each ring's points' cells and evidence are found first
+        // (arithmetic only) and the cells updated after, so that the loads of many cells
+        // are under way at once rather than one after the other behind each point's
+        // arithmetic. The band's rings are all found before any is updated: the
+        // conflict resolution's peak is the band as seen before this reading.
+        let mut ring = std::mem::take(&mut self.ring);
+        ring.clear();
+        let resolve = p.conflict != Conflict::Off;
+        let mut peak = f32::NEG_INFINITY;
+        let mut rho = end;
+        while rho > 0.0 && rho >= occupied_from {
+            let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
+            let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
+            for point in echo_arcs.sweep_or(n, evidence_of(&p), &mut spare) {
+                let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
+                let Some((slot, key)) = grid.cell(q, &rows, &columns) else {
+                    continue;
+                };
+                if resolve {
                     let c = &self.cells[slot];
-                    let mut l = if c.key == k {
+                    let mut l = if c.key == key {
                         look.apply(c.odds, c.weight)
                     } else {
                         0.0
@@ -623,44 +656,64 @@ impl EvidenceMap {
                         peak = l;
                     }
                 }
-                rho -= step;
-            }
-            peak.is_finite().then(|| (1.0 + (-peak).exp(), p.conflict))
-        };
-        let mut rho = end;
-        while rho > 0.0 {
-            let on_band = rho >= occupied_from;
-            let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
-            let (cone, a) = if on_band {
-                (&echo_arcs, ae)
-            } else {
-                (&arcs, a)
-            };
-            let n = ((2.0 * a * rho / step).ceil() as usize).max(1) + 1;
-            let arc = cone.sweep_or(n, evidence_of(&p), &mut spare);
-            let band = on_band.then_some(OnBand {
-                unfree: moved_in,
-                peak,
-            });
-            for point in arc {
-                let gamma = point.gamma;
-                if gamma <= 0.0 {
-                    continue;
+                // The ends (γ = 0) count for the peak but carry no evidence.
+                if point.gamma > 0.0 {
+                    ring.push(RingCell {
+                        slot: slot as u32,
+                        key,
+                        // (occupied · γ · γ) · w, as it always was.
+                        delta: (point.occupied * w) as f32,
+                    });
                 }
-                let local = Point2::new(rho * point.dir.0, rho * point.dir.1);
-                // (occupied · γ · γ) · w and (free · γ) · w, as they always were.
-                let delta = if on_band {
-                    point.occupied * w
-                } else {
-                    point.free * w
-                };
-                let Some((slot, k)) = grid.cell(pose * local, &rows, &columns) else {
-                    continue;
-                };
-                self.add(slot, k, delta as f32, (weight, look), sensor, band);
             }
             rho -= step;
         }
+        let band = Some(OnBand {
+            unfree: moved_in,
+            peak: (resolve && peak.is_finite()).then(|| (1.0 + (-peak).exp(), p.conflict)),
+        });
+        for c in &ring {
+            self.add(
+                c.slot as usize,
+                c.key,
+                c.delta,
+                (weight, look),
+                sensor,
+                band,
+            );
+        }
+        while rho > 0.0 {
+            let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
+            let n = ((2.0 * a * rho / step).ceil() as usize).max(1) + 1;
+            ring.clear();
+            for point in arcs.sweep_or(n, evidence_of(&p), &mut spare) {
+                if point.gamma <= 0.0 {
+                    continue;
+                }
+                let local = Point2::new(rho * point.dir.0, rho * point.dir.1);
+                let Some((slot, key)) = grid.cell(pose * local, &rows, &columns) else {
+                    continue;
+                };
+                ring.push(RingCell {
+                    slot: slot as u32,
+                    key,
+                    // (free · γ) · w, as it always was.
+                    delta: (point.free * w) as f32,
+                });
+            }
+            for c in &ring {
+                self.add(
+                    c.slot as usize,
+                    c.key,
+                    c.delta,
+                    (weight, look),
+                    sensor,
+                    None,
+                );
+            }
+            rho -= step;
+        }
+        self.ring = ring;
         self.arcs = arcs;
         self.echo_arcs = echo_arcs;
         self.spare_arc = spare;
@@ -715,7 +768,13 @@ impl EvidenceMap {
         let delta = match peak {
             // p / p_peak = (1 + e^−l_peak) / (1 + e^−l), at most 1.
             Some((norm, k)) => {
-                let ratio = norm / (1.0 + (-decayed).exp());
+                // An unknown cell's 1 + e^−0 is 2, exactly, without the `exp`.
+                let ratio = norm
+                    / if decayed == 0.0 {
+                        2.0
+                    } else {
+                        1.0 + (-decayed).exp()
+                    };
                 delta * k.share(if ratio < 1.0 { ratio } else { 1.0 })
             }
             None => delta,
