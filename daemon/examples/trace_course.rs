@@ -11,7 +11,11 @@ use hapticd::sim::{closed_loop::ClosedLoop, scenario::Scenario};
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let arg = |i: usize, d: &str| a.get(i).cloned().unwrap_or_else(|| d.into());
-    let mut config = Config::default();
+    // `HAPTICD_CONFIG=<file>`: start from that configuration rather than the defaults.
+    let mut config = match std::env::var("HAPTICD_CONFIG") {
+        Ok(path) => Config::load(std::path::Path::new(&path)).expect("config"),
+        Err(_) => Config::default(),
+    };
     config.collision.model = if arg(1, "exact") == "thesis" {
         ModelKind::Thesis
     } else {

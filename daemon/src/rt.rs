@@ -62,10 +62,27 @@ pub fn input_thread(priority: u8, cpu: Option<usize>) {
 /// leaves three times that.
 pub const THREAD_STACK_BYTES: usize = 1 << 20;
 
-/// Returns the heap's free memory to the system (`malloc_trim(0)`, every arena). After
-/// start-up each of six threads' malloc arenas held about 2.6 MB resident, most of it
-/// freed (one arena, `MALLOC_ARENA_MAX=1`, held them all in 10.5 MB); under
-/// [`lock_memory`] free pages would stay resident for the daemon's life. Called once, when every thread is set up, before the first tick.
+/// Keeps the whole daemon on one malloc arena (`mallopt(M_ARENA_MAX, 1)`); call it
+/// before any thread is spawned. glibc gives each thread that allocates an arena of its
+/// own, and under [`lock_memory`] every page an arena has touched stays resident, freed
+/// or not: with six threads' arenas the daemon measured 34.3–35.1 MB resident on the
+/// shipped configuration (`hapticd-bench cost --quick`, and `VmRSS` of `hapticd run`
+/// after 6 s), against 23.2 MB with one arena (`MALLOC_ARENA_MAX=1`, the same run), and
+/// the arenas' share moved from day to day with what each thread happened to allocate.
+/// The haptic loop allocates nothing once it runs (a counting allocator proves it), so
+/// it never waits for the one arena's lock; the other threads allocate rarely.
+pub fn one_heap_arena() {
+    #[cfg(target_env = "gnu")]
+    // SAFETY: plain FFI, no pointers; called while the process has one thread.
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 1);
+    }
+}
+
+/// Returns the heap's free memory to the system (`malloc_trim(0)`). Start-up frees
+/// most of what it allocated (each of six threads' arenas held about 2.6 MB resident,
+/// most of it freed, before [`one_heap_arena`]); under [`lock_memory`] free pages would
+/// stay resident for the daemon's life. Called once, when every thread is set up, before the first tick.
 pub fn release_free_heap() {
     #[cfg(target_env = "gnu")]
     // SAFETY: plain FFI, no pointers.

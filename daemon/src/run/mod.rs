@@ -216,6 +216,8 @@ fn apply_reload(
 
 /// Runs the daemon until SIGINT or SIGTERM; returns its exit code.
 pub fn run(options: &RunOptions) -> ExitCode {
+    // Before any thread: one heap arena for the whole daemon (see the function).
+    crate::rt::one_heap_arena();
     let config = match Config::load_usable(&options.config) {
         Ok(c) => c,
         Err(errors) => {
