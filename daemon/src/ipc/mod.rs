@@ -303,6 +303,40 @@ fn remove_node_files(config: &Config, id: u128) {
     }
 }
 
+/// Removes the node directories under `nodes` that hold nothing and are older than
+/// iceoryx2's creation `timeout`; returns how many.
+///
+/// iceoryx2 creates a node's directory first and its details and monitor after; a
+/// process killed in between leaves an empty directory that no listing counts as a node
+/// and nothing ever removes. They belong to no domain (the directory is named by the
+/// node's id alone), hold nothing, and every start lists them all: 4252 of them on the
+/// development machine made iceoryx2's node listing hold about 4 MB while the daemon
+/// started. A node still being created is younger than the timeout, and an empty
+/// directory cannot be anyone's data.
+fn remove_empty_node_dirs(nodes: &std::path::Path, timeout: std::time::Duration) -> usize {
+    let mut removed = 0;
+    for e in std::fs::read_dir(nodes).into_iter().flatten().flatten() {
+        let path = e.path();
+        let old = e.metadata().is_ok_and(|m| {
+            m.is_dir()
+                && m.modified()
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .is_some_and(|age| age >= timeout)
+        });
+        let empty = || {
+            std::fs::read_dir(&path)
+                .map(|mut d| d.next().is_none())
+                .unwrap_or(false)
+        };
+        // `remove_dir` removes only an empty directory, whatever came in since.
+        if old && empty() && std::fs::remove_dir(&path).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Removes the static configs of this domain's services that were never finished:
 /// iceoryx2 creates them with mode 0600 and makes them read-only once written
 /// (`iceoryx2-cal` `static_storage/file.rs`, `INIT_PERMISSIONS`), so one still 0600
@@ -421,6 +455,17 @@ impl Ipc {
     /// what iceoryx2 leaves of a dead node (its details, its monitor files) is removed
     /// file by file, only under iceoryx2's root and with this domain's prefix.
     pub fn cleanup_dead_nodes(&self) -> (u64, u64) {
+        let config = self.node.config();
+        let empty = remove_empty_node_dirs(
+            std::path::Path::new(&config.global.node_dir().to_string()),
+            config.global.creation_timeout,
+        );
+        if empty > 0 {
+            tracing::info!(
+                "removed {empty} empty iceoryx2 node directories left by processes killed \
+                 while they created their node"
+            );
+        }
         let before = self.dead_nodes();
         if before.is_empty() {
             return (0, 0);
@@ -716,4 +761,45 @@ pub fn receive_newest<T: Debug + ZeroCopySend + Copy>(
         newest = Some(*sample);
     }
     Ok(newest)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::remove_empty_node_dirs;
+    use std::time::{Duration, SystemTime};
+
+    /// Sets a path's modification time `ago` in the past.
+    fn age(path: &std::path::Path, ago: Duration) {
+        let t = SystemTime::now() - ago;
+        std::fs::File::open(path)
+            .and_then(|f| f.set_modified(t))
+            .expect("set the time");
+    }
+
+    #[test]
+    fn only_old_empty_node_directories_are_removed() {
+        let root = std::env::temp_dir().join(format!("hapticd-nodes-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let dir = |name: &str| {
+            let d = root.join(name);
+            std::fs::create_dir_all(&d).expect("mkdir");
+            d
+        };
+        let old_empty = dir("1001");
+        let new_empty = dir("1002");
+        let old_full = dir("1003");
+        std::fs::write(old_full.join("iox2_node.details"), b"x").expect("write");
+        let file = root.join("iox2_1004.node_monitor");
+        std::fs::write(&file, b"").expect("write");
+        let hour = Duration::from_secs(3600);
+        for p in [&old_empty, &old_full, &file] {
+            age(p, hour);
+        }
+        assert_eq!(remove_empty_node_dirs(&root, Duration::from_secs(60)), 1);
+        assert!(!old_empty.exists());
+        assert!(new_empty.exists(), "a node still being created is kept");
+        assert!(old_full.join("iox2_node.details").exists());
+        assert!(file.exists(), "only directories are removed");
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }
