@@ -4,7 +4,9 @@
 //! `cargo run -p hapticd --release --example trace_course -- doorway exact worst_case trim linear [smooth|rough]`
 //! (the last: the surfaces, default the scenario's own). With `DUMP_AT=<tick>` it also
 //! prints, at that tick (ms), each sensor's first candidate and the map's log-odds on a
-//! 5 cm grid of the base frame around the threat (or ahead, without one).
+//! 5 cm grid of the base frame around the threat (or ahead, without one). With
+//! `HAPTICD_CONFIG=<file>` it starts from that configuration rather than the defaults
+//! (the arguments still set the model, bearing, trim and law).
 use hapticd::config::{BearingMode, Config, LawKind, ModelKind};
 use hapticd::sim::{closed_loop::ClosedLoop, scenario::Scenario};
 
