@@ -303,16 +303,21 @@ fn remove_node_files(config: &Config, id: u128) {
     }
 }
 
+/// How old an empty node directory must be, at least, to be taken for a leftover: far
+/// beyond iceoryx2's creation timeout (1 s by default), so that a node whose creator is
+/// starved between making its directory and writing its details is never touched.
+const EMPTY_NODE_DIR_AGE: std::time::Duration = std::time::Duration::from_secs(60);
+
 /// Removes the node directories under `nodes` that hold nothing and are older than
-/// iceoryx2's creation `timeout`; returns how many.
+/// `timeout`; returns how many.
 ///
 /// iceoryx2 creates a node's directory first and its details and monitor after; a
 /// process killed in between leaves an empty directory that no listing counts as a node
 /// and nothing ever removes. They belong to no domain (the directory is named by the
 /// node's id alone), hold nothing, and every start lists them all: 4252 of them on the
 /// development machine made iceoryx2's node listing hold about 4 MB while the daemon
-/// started. A node still being created is younger than the timeout, and an empty
-/// directory cannot be anyone's data.
+/// started. A node still being created is younger than the timeout
+/// ([`EMPTY_NODE_DIR_AGE`] at least), and an empty directory cannot be anyone's data.
 fn remove_empty_node_dirs(nodes: &std::path::Path, timeout: std::time::Duration) -> usize {
     let mut removed = 0;
     for e in std::fs::read_dir(nodes).into_iter().flatten().flatten() {
@@ -458,7 +463,7 @@ impl Ipc {
         let config = self.node.config();
         let empty = remove_empty_node_dirs(
             std::path::Path::new(&config.global.node_dir().to_string()),
-            config.global.creation_timeout,
+            config.global.creation_timeout.max(EMPTY_NODE_DIR_AGE),
         );
         if empty > 0 {
             tracing::info!(
