@@ -608,7 +608,6 @@ impl EvidenceMap {
         let weight = self.decay.weight(stamp_ns);
         let look = self.decay.look(stamp_ns);
         let moved_in = !clear && self.arc_is_free(&window, r, pose, look);
-        // From the band inwards, so a cell on the band takes the band's evidence.
         let step = p.resolution;
         // Both are only read below, while the cells are written.
         let mut spare = std::mem::take(&mut self.spare_arc);
@@ -672,16 +671,7 @@ impl EvidenceMap {
             unfree: moved_in,
             peak: (resolve && peak.is_finite()).then(|| (1.0 + (-peak).exp(), p.conflict)),
         });
-        for c in &ring {
-            self.add(
-                c.slot as usize,
-                c.key,
-                c.delta,
-                (weight, look),
-                sensor,
-                band,
-            );
-        }
+        self.add_ring(&ring, (weight, look), sensor, band);
         while rho > 0.0 {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
             let n = ((2.0 * a * rho / step).ceil() as usize).max(1) + 1;
@@ -701,16 +691,7 @@ impl EvidenceMap {
                     delta: (point.free * w) as f32,
                 });
             }
-            for c in &ring {
-                self.add(
-                    c.slot as usize,
-                    c.key,
-                    c.delta,
-                    (weight, look),
-                    sensor,
-                    None,
-                );
-            }
+            self.add_ring(&ring, (weight, look), sensor, None);
             rho -= step;
         }
         self.ring = ring;
@@ -733,6 +714,22 @@ impl EvidenceMap {
             self.log_odds_in(window, pose * Point2::new(r * c, r * s), look)
                 <= self.params.free_threshold
         })
+    }
+
+    /// [`Self::add`]s the evidence of each of a ring's points, in order. Inlined, so
+    /// that each caller's loop is specialised to its `band` (not inlined, the sweep was
+    /// 3 % slower: fastest of 9 alternating `map_frames map 10000`, 1.71 s against 1.66 s).
+    #[inline(always)]
+    fn add_ring(
+        &mut self,
+        ring: &[RingCell],
+        decay: (f32, Look),
+        sensor: u8,
+        band: Option<OnBand>,
+    ) {
+        for c in ring {
+            self.add(c.slot as usize, c.key, c.delta, decay, sensor, band);
+        }
     }
 
     /// Adds evidence to the world cell of [`key`] `k` at storage `slot`, once per
