@@ -39,14 +39,14 @@ pub struct MapConfig {
     /// Time constant of the decay of a watched cell towards unknown (s).
     pub decay: f64,
     /// Time constant of the decay of a cell that no current reading covers (s, at least
-    /// `decay`; `inf`: it does not fade until a cone covers it again). A cell untouched
-    /// by any reading for `perception.stale_after` is unobserved. Unset (the default):
-    /// `decay`, the plain decay, as if every cell were watched. `inf` keeps a thin post
+    /// `decay`; `inf`, the default: it does not fade until a cone covers it again). A
+    /// cell untouched by any reading for `perception.stale_after` is unobserved. Equal
+    /// to `decay`: the plain decay, as if every cell were watched. `inf` keeps a thin post
     /// that fell into the blind gap before the front corners (the course's chair and
-    /// smooth 3-inch dowel are no longer hit), and keeps just as well the ghost of a
-    /// person who has gone while the platform stands before the gap (the course's
-    /// person_steps_in is then not finished).
-    pub unobserved_decay: Option<f64>,
+    /// smooth 3-inch dowel are hit less, or not at all); a cell `big_echoes` marks big
+    /// fades at `decay` all the same, so the ghost of a person who has gone does not
+    /// stay before the platform.
+    pub unobserved_decay: f64,
     /// Width of the band of occupied evidence behind the measured range (m): the range
     /// is the nearest echo, so the band starts there.
     pub band: f64,
@@ -55,6 +55,13 @@ pub struct MapConfig {
     /// cell takes (p / p_peak)^conflict of it, p the cell's probability of being
     /// occupied and p_peak that of the likeliest band cell; 0: every cell alike.
     pub conflict: f64,
+    /// Whether pattern D's outer stripe, beyond `sonar.pattern`'s cone, clears what only
+    /// a big target explains. Only a big target (the datasheet's board) is heard in the
+    /// stripe, so an echo from it marks its band cells big; a later reading whose
+    /// stripe looks past a big cell, short of its own range, would have heard it there,
+    /// and adds free evidence to it (weighted by pattern D's γ). A cell raised from
+    /// near an axis, where a thin post is heard, is not big, and the stripe leaves it.
+    pub big_echoes: bool,
     /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
     pub reliable_range: f64,
     /// Range at which a reading's evidence has fallen to half its weight (m): far echoes
@@ -77,9 +84,10 @@ impl Default for MapConfig {
             occupied_threshold: 0.8,
             free_threshold: -0.4,
             decay: 2.0,
-            unobserved_decay: None,
+            unobserved_decay: f64::INFINITY,
             band: 0.1,
             conflict: 4.0,
+            big_echoes: true,
             reliable_range: 4.0,
             range_half_weight: 4.0,
             clock_window: 2.0,
@@ -140,9 +148,8 @@ impl MapConfig {
             );
         }
         v.positive(format!("{key}.decay"), self.decay);
-        if let Some(u) = self.unobserved_decay
-            && (u.is_nan() || u < self.decay)
-        {
+        let u = self.unobserved_decay;
+        if u.is_nan() || u < self.decay {
             v.error(
                 format!("{key}.unobserved_decay"),
                 format!(
@@ -197,31 +204,34 @@ mod tests {
             ]
         );
         let forgetful = MapConfig {
-            unobserved_decay: Some(1.0),
+            unobserved_decay: 1.0,
             ..MapConfig::default()
         };
         assert_eq!(errors(&forgetful), ["perception.map.unobserved_decay"]);
         let nan = MapConfig {
-            unobserved_decay: Some(f64::NAN),
+            unobserved_decay: f64::NAN,
             ..MapConfig::default()
         };
         assert_eq!(errors(&nan), ["perception.map.unobserved_decay"]);
         let plain = MapConfig {
-            unobserved_decay: Some(2.0),
+            unobserved_decay: f64::INFINITY,
             ..MapConfig::default()
         };
         assert!(errors(&plain).is_empty());
-        // Unset, it follows decay: a slower decay alone is valid.
+        // The default keeps an unobserved cell: a slower decay alone is valid.
+        assert_eq!(MapConfig::default().unobserved_decay, f64::INFINITY);
         let slower = MapConfig {
             decay: 5.0,
             ..MapConfig::default()
         };
         assert!(errors(&slower).is_empty());
-        let keep = MapConfig {
-            unobserved_decay: Some(f64::INFINITY),
+        // But not slower than the unobserved decay.
+        let crossed = MapConfig {
+            decay: 5.0,
+            unobserved_decay: 3.0,
             ..MapConfig::default()
         };
-        assert!(errors(&keep).is_empty());
+        assert_eq!(errors(&crossed), ["perception.map.unobserved_decay"]);
         let huge = MapConfig {
             resolution: 0.01,
             size: 40.0,

@@ -712,8 +712,11 @@ mod tests {
         let fresh = p.map().log_odds(point, now);
         let threshold = Config::default().perception.map.occupied_threshold as f32;
         assert!(fresh >= threshold, "{fresh}");
-        // Unobserved, the evidence decays to unknown.
-        assert!(p.map().log_odds(point, now + 20_000 * MS).abs() < 0.01);
+        // Unobserved, the evidence is kept (`unobserved_decay = inf`): heard near an
+        // axis, it may be a thin post, and no reading has said it has gone. Only the
+        // plain decay of the watch (stale_after) has taken its share.
+        let kept = p.map().log_odds(point, now + 20_000 * MS);
+        assert!(kept > 0.8 * fresh, "{kept} against {fresh}");
         // They step away: the front sensors see far again and clear the cells.
         let mut away = p.clone();
         let mut t = now;

@@ -82,6 +82,13 @@ impl Look {
         }
     }
 
+    /// Log-odds `l` of a cell of weight `w`, decayed to this moment at the plain decay,
+    /// watched or not.
+    pub fn plain(self, l: f32, w: f32) -> f32 {
+        let x = w * self.inverse;
+        l * if x > 1.0 { 1.0 } else { x }
+    }
+
     /// Log-odds `l` of a cell of weight `w`, decayed to this moment.
     pub fn apply(self, l: f32, w: f32) -> f32 {
         l * self.factor(w)

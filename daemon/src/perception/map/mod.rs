@@ -21,6 +21,19 @@
 //! raise the rest of its arc. A reading at or beyond `reliable_range` clears its cone
 //! out to that range.
 //!
+//! Only a big target is heard in the wide stripe, pattern D's cone beyond
+//! `sonar.pattern`'s (the datasheet's board is heard out to 40°, a 3-inch dowel to 30°),
+//! so an echo there tells of something big (`big_echoes`): the band cells it raises
+//! from the stripe are marked [`BIG`]. A later reading whose stripe looks past a big
+//! cell, short of its own range, would have heard it there, and adds free evidence to
+//! it (`free · γ_D`, pattern D's angle weight); a cell raised only from near an axis,
+//! where a thin post is heard, may hold a thin post the stripe cannot hear, and the
+//! stripe leaves it. And something big does not hide in the blind gaps between the
+//! cones, as a thin leg does: a big cell fades at the plain decay even when no reading
+//! covers it, while an unobserved thin target is kept (`unobserved_decay`). So the
+//! ghost of a person who has gone fades, and a chair leg carried into the gap before
+//! the front corners stays.
+//!
 //! An echo whose whole arc the map holds free contradicts it: something has moved in
 //! (someone stepped in front, or a thin post first heard near an axis), and it is
 //! somewhere on the arc. The band's free cells are then taken back to unknown before
@@ -37,9 +50,9 @@
 //! tells its age, and is read as `l · exp(−age / decay)` while the sensors watch it
 //! ([`decay`]: one multiplication per cell, one `exp` per reading); a cell that no
 //! current reading has covered is unobserved, and fades at `unobserved_decay` instead
-//! (by default the same), so that a thin post heard from afar and then carried into the
-//! blind gap before the front corners can be kept there. A cell never seen is unknown,
-//! not free.
+//! (by default not at all), so that a thin post heard from afar and then carried into
+//! the blind gap before the front corners is kept there; a [`BIG`] cell fades at the
+//! plain decay, watched or not. A cell never seen is unknown, not free.
 //!
 //! The cost per frame (SPEC §14: ≤ 250 µs for 12 readings) is kept down: the arcs'
 //! directions and angle weights are tabled per point count ([`arcs`]); the decay costs
@@ -82,6 +95,12 @@ use nalgebra::{Isometry2, Point2};
 const SENSOR_BITS: u32 = 8;
 const TAG_MASK: u32 = u32::MAX >> SENSOR_BITS;
 
+/// The bit of [`Cell::mark`] that says an echo heard from the wide stripe once raised
+/// the cell: what is there is big, so a reading whose wide stripe looks past it clears
+/// it, and it fades at the plain decay even unobserved (see the module's text). Sensor
+/// ids are at most 12, in the bits below.
+const BIG: u32 = 0x80;
+
 /// One cell of the grid, in 16 bytes aligned to 16, so a swept point reads and writes
 /// one cache line.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -95,7 +114,8 @@ struct Cell {
     /// the side, and the key the rest.
     key: u32,
     /// The tag of the reading that last touched the cell (so one reading counts once
-    /// per cell) above the sensor whose reading last raised it (low byte).
+    /// per cell) above the low byte: the sensor whose reading last raised it (bits 0–6)
+    /// and [`BIG`] (bit 7).
     mark: u32,
 }
 
@@ -118,7 +138,17 @@ fn key(ix: i32, iy: i32) -> u32 {
 
 impl Cell {
     fn sensor(&self) -> u8 {
-        self.mark as u8
+        (self.mark & (BIG - 1)) as u8
+    }
+
+    /// The log-odds decayed as seen in `look`.
+    #[inline(always)]
+    fn decayed(&self, look: Look) -> f32 {
+        if self.mark & BIG != 0 {
+            look.plain(self.odds, self.weight)
+        } else {
+            look.apply(self.odds, self.weight)
+        }
     }
 }
 
@@ -197,6 +227,11 @@ struct Params {
     echo_half_angle: f64,
     /// How sharply an echo's occupied evidence goes to the likeliest cells of its band.
     conflict: Conflict,
+    /// Whether an echo from the wide stripe marks its cells [`BIG`] (`big_echoes`), and
+    /// the angle weight in the echo's cone at the free cone's edge: a point of the
+    /// echo's cone with a smaller positive one lies in the stripe.
+    big_echoes: bool,
+    stripe_gamma: f64,
     min_range: f64,
     stale_after_ns: u64,
     rank: RankBy,
@@ -217,13 +252,18 @@ impl Params {
             free_threshold: m.free_threshold as f32,
             decay_ns: m.decay * 1e9,
             watch_ns: crate::time::secs_to_ns(config.perception.stale_after),
-            unobserved_decay_ns: m.unobserved_decay.unwrap_or(m.decay) * 1e9,
+            unobserved_decay_ns: m.unobserved_decay * 1e9,
             band: m.band,
             reliable_range: m.reliable_range.min(s.max_range),
             range_half_weight: m.range_half_weight,
             half_angle: s.half_angle(s.pattern),
             echo_half_angle: s.half_angle_d_deg.to_radians(),
             conflict: Conflict::of(m.conflict),
+            big_echoes: m.big_echoes,
+            stripe_gamma: {
+                let u = s.half_angle(s.pattern) / s.half_angle_d_deg.to_radians();
+                1.0 - u * u
+            },
             min_range: s.min_range,
             stale_after_ns: crate::time::secs_to_ns(config.perception.stale_after),
             rank: config.collision.rank,
@@ -271,6 +311,9 @@ struct RingCell {
     slot: u32,
     key: u32,
     delta: f32,
+    /// The point lies in the wide stripe: on the band, its echo marks the cell
+    /// [`BIG`]; inside the cone, its free evidence goes only to a big cell.
+    wide: bool,
 }
 
 /// How a point on a reading's band takes its evidence.
@@ -389,6 +432,9 @@ pub struct EvidenceMap {
     /// back to 0 once the threat's scan finds that they have faded below it: what the
     /// scan reads, a byte a cell and mostly zero, eight at a time.
     raised: Vec<u8>,
+    /// 1 at each slot whose cell is [`BIG`], else 0: what the wide stripe's sweep reads
+    /// before it touches a cell, as most cells it crosses are not big.
+    big: Vec<u8>,
     /// The time the map was last judged at.
     looked_ns: u64,
     /// Per row and column of the window, counted from its first cell: the storage
@@ -425,6 +471,7 @@ impl EvidenceMap {
             half: (side / 2) as i32,
             cells: vec![UNSEEN; side * side],
             raised: vec![0; side * side],
+            big: vec![0; side * side],
             rows: vec![0; side],
             columns: vec![0; side],
             tabled: None,
@@ -466,6 +513,13 @@ impl EvidenceMap {
             }
             self.decay
                 .set_unobserved(params.watch_ns, params.unobserved_decay_ns);
+            if !params.big_echoes {
+                // No cell is big any more: all fade alike.
+                for c in &mut self.cells {
+                    c.mark &= !BIG;
+                }
+                self.big.fill(0);
+            }
             self.params = params;
             // A new threshold or a longer decay can raise what had faded.
             self.reraise();
@@ -505,7 +559,7 @@ impl EvidenceMap {
     /// A slot's log-odds at `now_ns`, decayed towards unknown.
     fn log_odds_at(&self, slot: usize, now_ns: u64) -> f32 {
         let c = &self.cells[slot];
-        self.decay.look(now_ns).apply(c.odds, c.weight)
+        c.decayed(self.decay.look(now_ns))
     }
 
     /// Log-odds of a point of the odometry frame at `now_ns`; 0 (unknown) if never seen.
@@ -529,7 +583,7 @@ impl EvidenceMap {
         if c.key != key(ix, iy) {
             return 0.0;
         }
-        look.apply(c.odds, c.weight)
+        c.decayed(look)
     }
 
     /// Takes one reading of `sensor`: range `range_m`, echo at `stamp_ns`, the sensor
@@ -643,11 +697,7 @@ impl EvidenceMap {
                 };
                 if resolve {
                     let c = &self.cells[slot];
-                    let mut l = if c.key == key {
-                        look.apply(c.odds, c.weight)
-                    } else {
-                        0.0
-                    };
+                    let mut l = if c.key == key { c.decayed(look) } else { 0.0 };
                     if moved_in && l < 0.0 {
                         l = 0.0;
                     }
@@ -662,6 +712,7 @@ impl EvidenceMap {
                         key,
                         // (occupied · γ · γ) · w, as it always was.
                         delta: (point.occupied * w) as f32,
+                        wide: p.big_echoes && point.gamma < p.stripe_gamma,
                     });
                 }
             }
@@ -689,7 +740,38 @@ impl EvidenceMap {
                     key,
                     // (free · γ) · w, as it always was.
                     delta: (point.free * w) as f32,
+                    wide: false,
                 });
+            }
+            if p.big_echoes {
+                // The wide stripe, beyond the free cone and inside the echo's: only a
+                // big target is heard there, so a big cell there would have been heard.
+                // The stripe is the arc's first and last `edge` points (and the weight
+                // tells exactly which); only big cells take its evidence.
+                let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
+                let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
+                let edge = (((ae - a) / (2.0 * ae) * (n - 1) as f64).ceil() as usize + 1)
+                    .min(n.div_ceil(2));
+                let (left, right) = (&arc[..edge], &arc[n - edge..]);
+                for point in left.iter().chain(right) {
+                    if !(point.gamma > 0.0 && point.gamma < p.stripe_gamma) {
+                        continue;
+                    }
+                    let local = Point2::new(rho * point.dir.0, rho * point.dir.1);
+                    let Some((slot, key)) = grid.cell(pose * local, &rows, &columns) else {
+                        continue;
+                    };
+                    if self.big[slot] == 0 {
+                        continue;
+                    }
+                    ring.push(RingCell {
+                        slot: slot as u32,
+                        key,
+                        // (free · γ_D) · w.
+                        delta: (point.free * w) as f32,
+                        wide: true,
+                    });
+                }
             }
             self.add_ring(&ring, (weight, look), sensor, None);
             rho -= step;
@@ -728,22 +810,27 @@ impl EvidenceMap {
         band: Option<OnBand>,
     ) {
         for c in ring {
-            self.add(c.slot as usize, c.key, c.delta, decay, sensor, band);
+            self.add(*c, decay, sensor, band);
         }
     }
 
-    /// Adds evidence to the world cell of [`key`] `k` at storage `slot`, once per
-    /// reading: the reading's evidence `delta`, its weight and the decay as seen at its
-    /// time; on the band, `band` says how ([`OnBand`]).
+    /// Adds a swept point's evidence to its world cell, once per reading, with the
+    /// reading's weight and the decay as seen at its time; on the band, `band` says how
+    /// ([`OnBand`]). Inlined into [`Self::add_ring`] and specialised there.
+    #[inline(always)]
     fn add(
         &mut self,
-        slot: usize,
-        k: u32,
-        delta: f32,
+        RingCell {
+            slot,
+            key: k,
+            delta,
+            wide,
+        }: RingCell,
         (weight, look): (f32, Look),
         sensor: u8,
         band: Option<OnBand>,
     ) {
+        let slot = slot as usize;
         let tag = self.tag;
         let (min, max) = (self.params.min, self.params.max);
         let c = &mut self.cells[slot];
@@ -752,12 +839,12 @@ impl EvidenceMap {
         } else {
             Cell { key: k, ..UNSEEN }
         };
-        if held.mark >> SENSOR_BITS == tag {
+        if held.mark >> SENSOR_BITS == tag || (wide && band.is_none() && held.mark & BIG == 0) {
             return;
         }
         // Plain comparisons rather than `max` and `clamp`, which guard against NaN at a
         // price on every point: neither the log-odds nor the weights are ever NaN.
-        let mut decayed = look.apply(held.odds, held.weight);
+        let mut decayed = held.decayed(look);
         let (unfree, peak) = band.map_or((false, None), |b| (b.unfree, b.peak));
         if unfree && decayed < 0.0 {
             decayed = 0.0;
@@ -785,6 +872,13 @@ impl EvidenceMap {
             l
         };
         self.raised[slot] = u8::from(odds >= self.params.occupied_threshold);
+        let mark = tag << SENSOR_BITS
+            | if delta > 0.0 {
+                u32::from(sensor) | if wide { BIG } else { held.mark & BIG }
+            } else {
+                held.mark & (BIG | (BIG - 1))
+            };
+        self.big[slot] = u8::from(mark & BIG != 0);
         *c = Cell {
             key: k,
             odds,
@@ -793,7 +887,7 @@ impl EvidenceMap {
             } else {
                 held.weight
             },
-            mark: tag << SENSOR_BITS | u32::from(if delta > 0.0 { sensor } else { held.sensor() }),
+            mark,
         };
     }
 
@@ -888,7 +982,7 @@ impl EvidenceMap {
                     if c.key != key(ix, iy) {
                         continue;
                     }
-                    if look.apply(c.odds, c.weight) < p.occupied_threshold {
+                    if c.decayed(look) < p.occupied_threshold {
                         // Faded below the threshold: it stays below, for every later
                         // look, until new evidence raises it again.
                         raised[j - 1] = 0;
@@ -977,7 +1071,7 @@ impl EvidenceMap {
             for (cell, ix) in row.iter_mut().zip(cx - half..) {
                 let c = &self.cells[window.slot(ix, iy)];
                 *cell = if c.key == key(ix, iy) && c.odds != 0.0 {
-                    percent(look.apply(c.odds, c.weight))
+                    percent(c.decayed(look))
                 } else {
                     UNKNOWN
                 };
@@ -998,7 +1092,7 @@ mod tests {
     /// A map of the shipped settings but `unobserved_decay` (s).
     fn map(unobserved_decay: f64) -> (EvidenceMap, Config) {
         let mut config = Config::default();
-        config.perception.map.unobserved_decay = Some(unobserved_decay);
+        config.perception.map.unobserved_decay = unobserved_decay;
         (EvidenceMap::new(&config), config)
     }
 
@@ -1155,6 +1249,100 @@ mod tests {
         assert!(m.log_odds(post, now) >= occupied);
     }
 
+    /// The point `range` m away at `deg` off the axis of a sensor at `from` looking
+    /// along `heading_deg`.
+    fn polar(from: Point2<f64>, heading_deg: f64, range: f64, deg: f64) -> Point2<f64> {
+        let (s, c) = (heading_deg + deg).to_radians().sin_cos();
+        Point2::new(from.x + range * c, from.y + range * s)
+    }
+
+    /// Someone big heard 35° off sensor 1's axis (in pattern D's stripe: only a big
+    /// target is heard there), and a thin post heard on sensor 2's axis, each five
+    /// times, 100 ms apart, the last at 400 ms: the map with `big_echoes` as given, and
+    /// the person's and the post's points.
+    fn hear_person_and_post(big_echoes: bool) -> (EvidenceMap, Point2<f64>, Point2<f64>) {
+        let mut config = Config::default();
+        config.perception.map.big_echoes = big_echoes;
+        let mut m = EvidenceMap::new(&config);
+        let person = polar(Point2::origin(), 0.0, 1.22, 35.0);
+        let post_sensor = Point2::new(0.0, -1.0);
+        let post = polar(post_sensor, 0.0, 1.02, 0.0);
+        for k in 0..5 {
+            let t = k * 100 * MS;
+            m.insert(1, 1.2, t, &Isometry2::identity(), Point2::origin());
+            let pose = Isometry2::new(post_sensor.coords, 0.0);
+            m.insert(2, 1.0, t, &pose, Point2::origin());
+        }
+        (m, person, post)
+    }
+
+    /// Sensor 3, half a metre from `target`, with `target` 35° off its axis (in its
+    /// stripe, outside its free cone), reading nothing (beyond the reliable range) at
+    /// `t`.
+    fn look_past(m: &mut EvidenceMap, target: Point2<f64>, t: u64) {
+        let from = polar(target, 0.0, -0.5, 35.0);
+        m.insert(
+            3,
+            5.0,
+            t,
+            &Isometry2::new(from.coords, 0.0),
+            Point2::origin(),
+        );
+    }
+
+    #[test]
+    fn a_big_echo_from_the_stripe_is_cleared_by_a_stripe_that_looks_past_it_and_a_thin_post_is_not()
+    {
+        let t = 400 * MS;
+        let (mut m, person, post) = hear_person_and_post(true);
+        let (heard_person, heard_post) = (m.log_odds(person, t), m.log_odds(post, t));
+        assert!(heard_person > 0.0 && heard_post > 0.0);
+        // A reading that hears nothing and whose stripe looks past the person: a big
+        // target there would have been heard, so the cell takes free evidence.
+        look_past(&mut m, person, t);
+        assert!(
+            m.log_odds(person, t) < heard_person,
+            "{} against {heard_person}",
+            m.log_odds(person, t)
+        );
+        // Its stripe past the post: a thin post is heard only near an axis, so the
+        // stripe says nothing of it.
+        look_past(&mut m, post, t);
+        assert_eq!(m.log_odds(post, t), heard_post);
+        // Without big_echoes the stripe clears nothing.
+        let (mut plain, person, _) = hear_person_and_post(false);
+        let heard = plain.log_odds(person, t);
+        look_past(&mut plain, person, t);
+        assert_eq!(plain.log_odds(person, t), heard);
+    }
+
+    #[test]
+    fn an_unobserved_big_echo_fades_at_the_plain_decay_and_an_unobserved_thin_post_is_kept() {
+        let config = Config::default();
+        let map_config = &config.perception.map;
+        assert_eq!(map_config.unobserved_decay, f64::INFINITY);
+        let (mut m, person, post) = hear_person_and_post(true);
+        let t = 400 * MS;
+        let heard_person = m.log_odds(person, t);
+        let heard_post = m.log_odds(post, t);
+        assert!(heard_post >= map_config.occupied_threshold as f32);
+        // Ten seconds of readings none of whose cones covers either: the post is kept
+        // as it was once unobserved, the person has faded at the plain decay.
+        look_away(&mut m, 500 * MS, 10_400 * MS);
+        let now = 10_400 * MS;
+        let watch = config.perception.stale_after;
+        let kept = heard_post * (-watch / map_config.decay).exp() as f32;
+        assert!((m.log_odds(post, now) - kept).abs() < 1e-4);
+        let faded = heard_person * (-10.0 / map_config.decay).exp() as f32;
+        assert!((m.log_odds(person, now) - faded).abs() < 1e-4);
+        // Without big_echoes, the person's cell is kept as well.
+        let (mut plain, person, _) = hear_person_and_post(false);
+        let heard = plain.log_odds(person, t);
+        look_away(&mut plain, 500 * MS, 10_400 * MS);
+        let kept = heard * (-watch / map_config.decay).exp() as f32;
+        assert!((plain.log_odds(person, now) - kept).abs() < 1e-4);
+    }
+
     #[test]
     fn a_remembered_obstacle_is_cleared_once_a_cone_reads_beyond_it() {
         let post = Point2::new(1.02, 0.0);
@@ -1174,6 +1362,8 @@ mod tests {
     #[test]
     fn evidence_fades_as_exp_of_its_age_across_epochs_and_a_new_time_constant() {
         let mut config = Config::default();
+        // Every cell at the plain decay, watched or not.
+        config.perception.map.unobserved_decay = config.perception.map.decay;
         let tau = config.perception.map.decay;
         let mut map = EvidenceMap::new(&config);
         let ahead = Isometry2::identity();
@@ -1203,6 +1393,7 @@ mod tests {
         let mut map = EvidenceMap::new(&config);
         map.insert(1, 2.0, t0, &ahead, origin);
         config.perception.map.decay = 4.0;
+        config.perception.map.unobserved_decay = 4.0;
         map.reconfigure(&config);
         let got = map.log_odds(band, t0 + S);
         assert!((got - expect(1.0, 4.0)).abs() < 1e-5, "{got}");
@@ -1232,7 +1423,7 @@ mod tests {
         assert!(threat_ahead(&mut m, 20 * S).is_none());
         // A much longer decay keeps it, 20 s on.
         config.perception.map.decay = 200.0;
-        config.perception.map.unobserved_decay = Some(200.0);
+        config.perception.map.unobserved_decay = 200.0;
         m.reconfigure(&config);
         assert!(threat_ahead(&mut m, 20 * S).is_some());
         // And new evidence raises it again under the old decay.
