@@ -62,8 +62,11 @@
 //! window's rows and columns, without a division; each ring's points are found first
 //! and its cells updated after, so many cells' loads are under way at once, and the
 //! band's points are found once, for the conflict resolution's peak and its evidence
-//! alike; a cell is 16 bytes on one cache line
-//! (its world cell kept as a 32-bit key, its tag and sensor in one word); the NaN-safe
+//! alike; the wide stripe's free evidence sweeps only the arc's ends and reads a dense
+//! byte a cell, 1 where the cell is big, before it touches the cell (still, its points
+//! are a third more than the free cone's: 26 % more instructions a frame, callgrind of
+//! `map_frames map 300`); a cell is 16 bytes on one cache line
+//! (its world cell kept as a 32-bit key, its tag, sensor and bigness in one word); the NaN-safe
 //! `min`, `max` and `clamp` give way to plain comparisons; and the threat's scan reads
 //! a dense byte a cell, 1 where the raw log-odds reach the threshold, eight cells at a
 //! time, looks further only at those, and lowers the ones it finds faded, so that it
