@@ -69,10 +69,7 @@ impl Look {
     /// The decay factor of a cell of weight `w`, at most 1: `exp(−age / decay)` while it
     /// is watched, then at the unobserved rate.
     pub fn factor(self, w: f32) -> f32 {
-        // Not `min`, whose guard against NaN costs on every swept point: the weights
-        // and the inverse are finite.
-        let x = w * self.inverse;
-        let x = if x > 1.0 { 1.0 } else { x };
+        let x = self.plain_factor(w);
         // The plain decay first: the same for every cell of a look, so well predicted.
         if self.power == 1.0 || x >= self.watched {
             x
@@ -85,8 +82,15 @@ impl Look {
     /// Log-odds `l` of a cell of weight `w`, decayed to this moment at the plain decay,
     /// watched or not.
     pub fn plain(self, l: f32, w: f32) -> f32 {
+        l * self.plain_factor(w)
+    }
+
+    /// `exp(−age / decay)` of a cell of weight `w`, at most 1.
+    fn plain_factor(self, w: f32) -> f32 {
+        // Not `min`, whose guard against NaN costs on every swept point: the weights
+        // and the inverse are finite.
         let x = w * self.inverse;
-        l * if x > 1.0 { 1.0 } else { x }
+        if x > 1.0 { 1.0 } else { x }
     }
 
     /// Log-odds `l` of a cell of weight `w`, decayed to this moment.

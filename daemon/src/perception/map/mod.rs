@@ -400,6 +400,12 @@ fn floor_i32(x: f64) -> i32 {
     }
 }
 
+/// The points of an arc of radius `rho` over a cone of half-angle `a`, one about every
+/// `step` along it, ends included.
+fn arc_points(a: f64, rho: f64, step: f64) -> usize {
+    ((2.0 * a * rho / step).ceil() as usize).max(1) + 1
+}
+
 /// The evidence of a map's settings, which its swept arcs weigh.
 fn evidence_of(p: &Params) -> Evidence {
     Evidence {
@@ -685,6 +691,14 @@ impl EvidenceMap {
         // are under way at once rather than one after the other behind each point's
         // arithmetic. The band's rings are all found before any is updated: the
         // conflict resolution's peak is the band as seen before this reading.
+        // The slot and key of a swept point's cell at radius `rho`, if the window has it.
+        let cell_at = |rho: f64, point: &SweepPoint| {
+            grid.cell(
+                pose * Point2::new(rho * point.dir.0, rho * point.dir.1),
+                &rows,
+                &columns,
+            )
+        };
         let mut ring = std::mem::take(&mut self.ring);
         ring.clear();
         let resolve = p.conflict != Conflict::Off;
@@ -692,10 +706,9 @@ impl EvidenceMap {
         let mut rho = end;
         while rho > 0.0 && rho >= occupied_from {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
-            let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
+            let n = arc_points(ae, rho, step);
             for point in echo_arcs.sweep_or(n, evidence_of(&p), &mut spare) {
-                let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
-                let Some((slot, key)) = grid.cell(q, &rows, &columns) else {
+                let Some((slot, key)) = cell_at(rho, point) else {
                     continue;
                 };
                 if resolve {
@@ -728,14 +741,13 @@ impl EvidenceMap {
         self.add_ring(&ring, (weight, look), sensor, band);
         while rho > 0.0 {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
-            let n = ((2.0 * a * rho / step).ceil() as usize).max(1) + 1;
+            let n = arc_points(a, rho, step);
             ring.clear();
             for point in arcs.sweep_or(n, evidence_of(&p), &mut spare) {
                 if point.gamma <= 0.0 {
                     continue;
                 }
-                let local = Point2::new(rho * point.dir.0, rho * point.dir.1);
-                let Some((slot, key)) = grid.cell(pose * local, &rows, &columns) else {
+                let Some((slot, key)) = cell_at(rho, point) else {
                     continue;
                 };
                 ring.push(RingCell {
@@ -751,7 +763,7 @@ impl EvidenceMap {
                 // big target is heard there, so a big cell there would have been heard.
                 // The stripe is the arc's first and last `edge` points (and the weight
                 // tells exactly which); only big cells take its evidence.
-                let n = ((2.0 * ae * rho / step).ceil() as usize).max(1) + 1;
+                let n = arc_points(ae, rho, step);
                 let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
                 let edge = (((ae - a) / (2.0 * ae) * (n - 1) as f64).ceil() as usize + 1)
                     .min(n.div_ceil(2));
@@ -760,8 +772,7 @@ impl EvidenceMap {
                     if !(point.gamma > 0.0 && point.gamma < p.stripe_gamma) {
                         continue;
                     }
-                    let local = Point2::new(rho * point.dir.0, rho * point.dir.1);
-                    let Some((slot, key)) = grid.cell(pose * local, &rows, &columns) else {
+                    let Some((slot, key)) = cell_at(rho, point) else {
                         continue;
                     };
                     if self.big[slot] == 0 {
@@ -792,7 +803,7 @@ impl EvidenceMap {
     /// [`Self::centre`].
     fn arc_is_free(&self, window: &Window, r: f64, pose: &Isometry2<f64>, look: Look) -> bool {
         let a = self.params.echo_half_angle;
-        let n = ((2.0 * a * r / self.params.resolution).ceil() as usize).max(1) + 1;
+        let n = arc_points(a, r, self.params.resolution);
         // The ends have no weight in the model; they are not part of the echo's arc.
         (1..n - 1).all(|k| {
             let (s, c) = self.echo_arcs.direct(n, k);
@@ -1007,7 +1018,7 @@ impl EvidenceMap {
                 continue;
             }
             let a = p.echo_half_angle;
-            let n = ((2.0 * a * pl.range_m / (r / 2.0)).ceil() as usize).max(1) + 1;
+            let n = arc_points(a, pl.range_m, r / 2.0);
             // The ends have no weight in the model (γ = 0): they are not part of the
             // echo's arc, here as in the moved-in test. Off the axis the arc curls
             // towards the sensor, and its very ends reach into the stripes between the
@@ -1344,6 +1355,13 @@ mod tests {
         look_away(&mut plain, 500 * MS, 10_400 * MS);
         let kept = heard * (-watch / map_config.decay).exp() as f32;
         assert!((plain.log_odds(person, now) - kept).abs() < 1e-4);
+        // And so it is once a reload turns big_echoes off: no cell stays big.
+        let (mut reloaded, person, _) = hear_person_and_post(true);
+        let mut off = Config::default();
+        off.perception.map.big_echoes = false;
+        reloaded.reconfigure(&off);
+        look_away(&mut reloaded, 500 * MS, 10_400 * MS);
+        assert!((reloaded.log_odds(person, now) - kept).abs() < 1e-4);
     }
 
     #[test]
