@@ -97,6 +97,29 @@ impl Look {
     pub fn apply(self, l: f32, w: f32) -> f32 {
         l * self.factor(w)
     }
+
+    /// Log-odds `l` of a cell of weight `w`, decayed to this moment: at the plain decay
+    /// if `plain` ([`Self::plain`]), else as [`Self::apply`], the same numbers. Where
+    /// an unobserved cell does not fade (`power` 0, the default) or fades at the plain
+    /// rate (1), the factor is the plain one raised to a floor (`exp(−watch/τ)`, or
+    /// none), so the cell's kind only picks the floor: no branch on it, where a swept
+    /// point's cell is plain about as often as not.
+    #[inline(always)]
+    pub fn apply_or_plain(self, l: f32, w: f32, plain: bool) -> f32 {
+        if self.power == 0.0 || self.power == 1.0 {
+            let x = self.plain_factor(w);
+            let floor = if plain || self.power == 1.0 {
+                0.0
+            } else {
+                self.watched
+            };
+            l * if x > floor { x } else { floor }
+        } else if plain {
+            self.plain(l, w)
+        } else {
+            self.apply(l, w)
+        }
+    }
 }
 
 impl Decay {
@@ -271,6 +294,36 @@ mod tests {
         // The plain decay is the exponential of the age alone.
         let plain = Decay::new(TAU, WATCH, TAU);
         assert_eq!(plain.look(u64::MAX).factor(plain.weight(0)), 0.0);
+    }
+
+    #[test]
+    fn the_branch_free_decay_is_plain_or_applied_bit_for_bit() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        for unobserved in [f64::INFINITY, TAU, 20e9, 3e9] {
+            let d = Decay::new(TAU, WATCH, unobserved);
+            for _ in 0..20_000 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                // Evidence up to 20 s before or 1 s after the look, log-odds in [−2, 3].
+                let then = 1_000_000_000 + x % 20_000_000_000;
+                let now = 20_000_000_000 + (x >> 40) % 1_000_000_000;
+                let l = ((x >> 20) % 5_000) as f32 / 1_000.0 - 2.0;
+                let (look, w) = (d.look(now), d.weight(then));
+                for (plain, want) in [(true, look.plain(l, w)), (false, look.apply(l, w))] {
+                    let got = look.apply_or_plain(l, w, plain);
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "{unobserved} {then} {now} {l}"
+                    );
+                }
+            }
+            // A weight gone to 0: the floor, or nothing.
+            let look = d.look(u64::MAX / 2);
+            assert_eq!(look.apply_or_plain(1.0, 0.0, false), look.apply(1.0, 0.0));
+            assert_eq!(look.apply_or_plain(1.0, 0.0, true), 0.0);
+        }
     }
 
     #[test]

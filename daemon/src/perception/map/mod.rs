@@ -62,15 +62,19 @@
 //! window's rows and columns, without a division; each ring's points are found first
 //! and its cells updated after, so many cells' loads are under way at once, and the
 //! band's points are found once, for the conflict resolution's peak and its evidence
-//! alike; the wide stripe's free evidence sweeps only the arc's ends and reads a dense
-//! byte a cell, 1 where the cell is big, before it touches the cell (still, its points
-//! are a third more than the free cone's: 26 % more instructions a frame, callgrind of
-//! `map_frames map 300`); a cell is 16 bytes on one cache line
-//! (its world cell kept as a 32-bit key, its tag, sensor and bigness in one word); the NaN-safe
-//! `min`, `max` and `clamp` give way to plain comparisons; and the threat's scan reads
-//! a dense byte a cell, 1 where the raw log-odds reach the threshold, eight cells at a
-//! time, looks further only at those, and lowers the ones it finds faded, so that it
-//! does not look at them again until new evidence comes.
+//! alike; the free rings and the band are found and updated each in a small loop of
+//! its own ([`find_free`], [`add_free`], [`add_band`]), which keeps the pose, the
+//! window and the decay in registers; the wide stripe's free evidence sweeps only the
+//! arc's ends and reads a dense byte a cell, the cell's flags, before it touches the
+//! cell (still, its points are a third more than the free cone's: 26 % more
+//! instructions a frame, callgrind of `map_frames map 300`); a cell is 16 bytes on one
+//! cache line (its world cell kept as a 32-bit key, its tag, sensor and bigness in one
+//! word); the NaN-safe `min`, `max` and `clamp` give way to plain comparisons, and the
+//! comparisons whose outcome is a coin toss to selects without a branch (the limits of
+//! the log-odds, which two thirds of the updates reach; a cell's bigness, which picks
+//! its decay); and the threat's scan reads the dense flags, eight cells at a time,
+//! looks further only at those raised to the threshold, and lowers the ones it finds
+//! faded, so that it does not look at them again until new evidence comes.
 //!
 //! The threat: every occupied cell that the path can reach within the horizon is
 //! judged by the collision model, and so is every unknown cell on a current reading's
@@ -103,6 +107,13 @@ const TAG_MASK: u32 = u32::MAX >> SENSOR_BITS;
 /// it, and it fades at the plain decay even unobserved (see the module's text). Sensor
 /// ids are at most 12, in the bits below.
 const BIG: u32 = 0x80;
+
+/// [`EvidenceMap::flags`]: the cell's raw log-odds reach the occupied threshold.
+const RAISED: u8 = 1;
+/// [`EvidenceMap::flags`]: the cell is [`BIG`].
+const IS_BIG: u8 = 2;
+/// [`RAISED`] in each byte of a word of eight flags.
+const RAISED_WORD: u64 = 0x0101_0101_0101_0101;
 
 /// One cell of the grid, in 16 bytes aligned to 16, so a swept point reads and writes
 /// one cache line.
@@ -147,11 +158,7 @@ impl Cell {
     /// The log-odds decayed as seen in `look`.
     #[inline(always)]
     fn decayed(&self, look: Look) -> f32 {
-        if self.mark & BIG != 0 {
-            look.plain(self.odds, self.weight)
-        } else {
-            look.apply(self.odds, self.weight)
-        }
+        look.apply_or_plain(self.odds, self.weight, self.mark & BIG != 0)
     }
 }
 
@@ -400,10 +407,18 @@ fn floor_i32(x: f64) -> i32 {
     }
 }
 
+/// `x.ceil() as usize`, for every `x` (NaN and below 0 give 0, as the cast does), without
+/// the call to libm's `ceil` (see [`floor_i32`]): twice for every ring a reading sweeps.
+fn ceil_usize(x: f64) -> usize {
+    let t = x as usize;
+    // Without a branch: whether the truncation fell short is as likely as not.
+    t.saturating_add(usize::from((t as f64) < x))
+}
+
 /// The points of an arc of radius `rho` over a cone of half-angle `a`, one about every
 /// `step` along it, ends included.
 fn arc_points(a: f64, rho: f64, step: f64) -> usize {
-    ((2.0 * a * rho / step).ceil() as usize).max(1) + 1
+    ceil_usize(2.0 * a * rho / step).max(1) + 1
 }
 
 /// The evidence of a map's settings, which its swept arcs weigh.
@@ -430,6 +445,186 @@ fn arcs_of(p: &Params, a: f64) -> Arcs {
     Arcs::new(a, evidence_of(p), sweep, direct)
 }
 
+/// `l` within `[min, max]` (`min` < `max`, `l` never NaN), as two selects the compiler
+/// makes `maxss` and `minss` of. Two thirds of the swept points end at a limit, so the
+/// branches of a chained `if` were mispredicted about as often as not.
+#[inline(always)]
+fn clamp_log_odds(l: f32, min: f32, max: f32) -> f32 {
+    let above_min = if l > min { l } else { min };
+    if above_min < max { above_min } else { max }
+}
+
+/// What the slot `c` holds for world cell `k`: its cell, or an unknown one if it holds
+/// another world cell (or none).
+#[inline(always)]
+fn held_for(c: &Cell, k: u32) -> Cell {
+    if c.key == k {
+        *c
+    } else {
+        Cell { key: k, ..UNSEEN }
+    }
+}
+
+/// Writes a swept point's evidence into its slot: `cell` and its `flag` take the new
+/// log-odds `odds` and `mark`, and the newer of `weight` and the weight `held` had.
+/// (Plain comparisons rather than `max`, which guards against NaN at a price on every
+/// point: neither the log-odds nor the weights are ever NaN.)
+#[inline(always)]
+fn store(
+    (cell, flag): (&mut Cell, &mut u8),
+    held: Cell,
+    (odds, weight, mark): (f32, f32, u32),
+    occupied_threshold: f32,
+) {
+    *cell = Cell {
+        key: held.key,
+        odds,
+        weight: if weight > held.weight {
+            weight
+        } else {
+            held.weight
+        },
+        mark,
+    };
+    *flag = u8::from(odds >= occupied_threshold) | if mark & BIG != 0 { IS_BIG } else { 0 };
+}
+
+/// Adds the evidence of a reading's band, point by point in order, once per reading
+/// of tag `tag` per cell, with the reading's weight and the decay as seen at its time
+/// (`decay`); `band` says how ([`OnBand`]). A point with occupied evidence marks its
+/// cell with `sensor`, and [`BIG`] if it lies in the wide stripe. Its own loop, apart
+/// from [`EvidenceMap::insert`]'s (as [`add_free`]).
+#[inline(never)]
+fn add_band(
+    ring: &[RingCell],
+    (tag, sensor): (u32, u8),
+    (weight, look): (f32, Look),
+    p: &Params,
+    OnBand { unfree, peak }: OnBand,
+    (cells, flags): (&mut [Cell], &mut [u8]),
+) {
+    let (min, max) = (p.min, p.max);
+    for &RingCell {
+        slot,
+        key: k,
+        delta,
+        wide,
+    } in ring
+    {
+        let slot = slot as usize;
+        let c = &mut cells[slot];
+        let held = held_for(c, k);
+        if held.mark >> SENSOR_BITS == tag {
+            continue;
+        }
+        let mut decayed = held.decayed(look);
+        if unfree && decayed < 0.0 {
+            decayed = 0.0;
+        }
+        let delta = match peak {
+            // p / p_peak = (1 + e^−l_peak) / (1 + e^−l), at most 1.
+            Some((norm, k)) => {
+                // An unknown cell's 1 + e^−0 is 2, exactly, without the `exp`.
+                let ratio = norm
+                    / if decayed == 0.0 {
+                        2.0
+                    } else {
+                        1.0 + (-decayed).exp()
+                    };
+                delta * k.share(if ratio < 1.0 { ratio } else { 1.0 })
+            }
+            None => delta,
+        };
+        let odds = clamp_log_odds(decayed + delta, min, max);
+        let mark = tag << SENSOR_BITS
+            | if delta > 0.0 {
+                u32::from(sensor) | if wide { BIG } else { held.mark & BIG }
+            } else {
+                held.mark & (BIG | (BIG - 1))
+            };
+        store(
+            (c, &mut flags[slot]),
+            held,
+            (odds, weight, mark),
+            p.occupied_threshold,
+        );
+    }
+}
+
+/// Finds the cells of one free ring's points, in the order of `arc`: the ring at
+/// radius `rho` of a sensor at `pose`, its evidence weighed by `w` (the range's), in
+/// the window `grid` with its slot tables (the cone's edges, γ ≤ 0, carry nothing).
+/// Apart from [`EvidenceMap::insert`]'s other loops, so its loop keeps the pose and
+/// the window in registers (the same arithmetic, bit for bit).
+#[inline(never)]
+fn find_free(
+    arc: &[SweepPoint],
+    rho: f64,
+    w: f64,
+    pose: &Isometry2<f64>,
+    (grid, rows, columns): (&Sweep, &[u32], &[u32]),
+    ring: &mut Vec<RingCell>,
+) {
+    // Written into the spare capacity and the length set once, rather than pushed
+    // point by point (a push stores the length back on every point).
+    ring.reserve(arc.len());
+    let spare = ring.spare_capacity_mut();
+    let mut kept = 0;
+    for point in arc {
+        if point.gamma <= 0.0 {
+            continue;
+        }
+        let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
+        let Some((slot, key)) = grid.cell(q, rows, columns) else {
+            continue;
+        };
+        spare[kept].write(RingCell {
+            slot: slot as u32,
+            key,
+            // (free · γ) · w, as it always was.
+            delta: (point.free * w) as f32,
+            wide: false,
+        });
+        kept += 1;
+    }
+    let len = ring.len() + kept;
+    // SAFETY: the first `kept` elements of the spare capacity were written just now.
+    unsafe { ring.set_len(len) };
+}
+
+/// Adds one free ring's evidence (every `delta` < 0), what [`add_band`] does with
+/// free evidence, once per reading of tag `tag` per cell; a point of the wide stripe
+/// only to a [`BIG`] cell. Its own loop, specialised to free evidence: no cell gains
+/// occupied evidence, is marked big or resolved, so its loop is shorter than [`add_band`]'s.
+#[inline(never)]
+fn add_free(
+    ring: &[RingCell],
+    tag: u32,
+    (weight, look): (f32, Look),
+    p: &Params,
+    (cells, flags): (&mut [Cell], &mut [u8]),
+) {
+    let (min, max, threshold) = (p.min, p.max, p.occupied_threshold);
+    for &RingCell {
+        slot,
+        key: k,
+        delta,
+        wide,
+    } in ring
+    {
+        let slot = slot as usize;
+        let c = &mut cells[slot];
+        let held = held_for(c, k);
+        if held.mark >> SENSOR_BITS == tag || (wide && held.mark & BIG == 0) {
+            continue;
+        }
+        let odds = clamp_log_odds(held.decayed(look) + delta, min, max);
+        // Free evidence keeps the sensor and the bigness ([`add_band`]'s `delta ≤ 0` case).
+        let mark = tag << SENSOR_BITS | held.mark & (BIG | (BIG - 1));
+        store((c, &mut flags[slot]), held, (odds, weight, mark), threshold);
+    }
+}
+
 /// The rolling evidence grid.
 #[derive(Debug, Clone)]
 pub struct EvidenceMap {
@@ -437,13 +632,13 @@ pub struct EvidenceMap {
     side: usize,
     half: i32,
     cells: Vec<Cell>,
-    /// 1 at each slot whose raw log-odds reach the occupied threshold, else 0, and
-    /// back to 0 once the threat's scan finds that they have faded below it: what the
-    /// scan reads, a byte a cell and mostly zero, eight at a time.
-    raised: Vec<u8>,
-    /// 1 at each slot whose cell is [`BIG`], else 0: what the wide stripe's sweep reads
-    /// before it touches a cell, as most cells it crosses are not big.
-    big: Vec<u8>,
+    /// A byte a slot: [`RAISED`] where its raw log-odds reach the occupied threshold,
+    /// cleared once the threat's scan finds that they have faded below it (what the
+    /// scan reads, mostly zero, eight at a time), and [`IS_BIG`] where its cell is
+    /// [`BIG`] (what the wide stripe's sweep reads before it touches a cell, as most
+    /// cells it crosses are not big). One byte for both, so a swept point writes one
+    /// line besides its cell's.
+    flags: Vec<u8>,
     /// The time the map was last judged at.
     looked_ns: u64,
     /// Per row and column of the window, counted from its first cell: the storage
@@ -479,8 +674,7 @@ impl EvidenceMap {
             side,
             half: (side / 2) as i32,
             cells: vec![UNSEEN; side * side],
-            raised: vec![0; side * side],
-            big: vec![0; side * side],
+            flags: vec![0; side * side],
             rows: vec![0; side],
             columns: vec![0; side],
             tabled: None,
@@ -527,7 +721,9 @@ impl EvidenceMap {
                 for c in &mut self.cells {
                     c.mark &= !BIG;
                 }
-                self.big.fill(0);
+                for f in &mut self.flags {
+                    *f &= !IS_BIG;
+                }
             }
             self.params = params;
             // A new threshold or a longer decay can raise what had faded.
@@ -535,11 +731,11 @@ impl EvidenceMap {
         }
     }
 
-    /// Sets every slot's `raised` from its raw log-odds.
+    /// Sets every slot's [`RAISED`] from its raw log-odds.
     fn reraise(&mut self) {
         let threshold = self.params.occupied_threshold;
-        for (raised, c) in self.raised.iter_mut().zip(&self.cells) {
-            *raised = u8::from(c.odds >= threshold);
+        for (f, c) in self.flags.iter_mut().zip(&self.cells) {
+            *f = (*f & !RAISED) | u8::from(c.odds >= threshold);
         }
     }
 
@@ -734,30 +930,30 @@ impl EvidenceMap {
             }
             rho -= step;
         }
-        let band = Some(OnBand {
+        let band = OnBand {
             unfree: moved_in,
             peak: (resolve && peak.is_finite()).then(|| (1.0 + (-peak).exp(), p.conflict)),
-        });
-        self.add_ring(&ring, (weight, look), sensor, band);
+        };
+        add_band(
+            &ring,
+            (self.tag, sensor),
+            (weight, look),
+            &self.params,
+            band,
+            (&mut self.cells, &mut self.flags),
+        );
         while rho > 0.0 {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
             let n = arc_points(a, rho, step);
             ring.clear();
-            for point in arcs.sweep_or(n, evidence_of(&p), &mut spare) {
-                if point.gamma <= 0.0 {
-                    continue;
-                }
-                let Some((slot, key)) = cell_at(rho, point) else {
-                    continue;
-                };
-                ring.push(RingCell {
-                    slot: slot as u32,
-                    key,
-                    // (free · γ) · w, as it always was.
-                    delta: (point.free * w) as f32,
-                    wide: false,
-                });
-            }
+            find_free(
+                arcs.sweep_or(n, evidence_of(&p), &mut spare),
+                rho,
+                w,
+                pose,
+                (&grid, &rows, &columns),
+                &mut ring,
+            );
             if p.big_echoes {
                 // The wide stripe, beyond the free cone and inside the echo's: only a
                 // big target is heard there, so a big cell there would have been heard.
@@ -765,8 +961,8 @@ impl EvidenceMap {
                 // tells exactly which); only big cells take its evidence.
                 let n = arc_points(ae, rho, step);
                 let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
-                let edge = (((ae - a) / (2.0 * ae) * (n - 1) as f64).ceil() as usize + 1)
-                    .min(n.div_ceil(2));
+                let edge =
+                    (ceil_usize((ae - a) / (2.0 * ae) * (n - 1) as f64) + 1).min(n.div_ceil(2));
                 let (left, right) = (&arc[..edge], &arc[n - edge..]);
                 for point in left.iter().chain(right) {
                     if !(point.gamma > 0.0 && point.gamma < p.stripe_gamma) {
@@ -775,7 +971,7 @@ impl EvidenceMap {
                     let Some((slot, key)) = cell_at(rho, point) else {
                         continue;
                     };
-                    if self.big[slot] == 0 {
+                    if self.flags[slot] & IS_BIG == 0 {
                         continue;
                     }
                     ring.push(RingCell {
@@ -787,7 +983,13 @@ impl EvidenceMap {
                     });
                 }
             }
-            self.add_ring(&ring, (weight, look), sensor, None);
+            add_free(
+                &ring,
+                self.tag,
+                (weight, look),
+                &self.params,
+                (&mut self.cells, &mut self.flags),
+            );
             rho -= step;
         }
         self.ring = ring;
@@ -810,99 +1012,6 @@ impl EvidenceMap {
             self.log_odds_in(window, pose * Point2::new(r * c, r * s), look)
                 <= self.params.free_threshold
         })
-    }
-
-    /// [`Self::add`]s the evidence of each of a ring's points, in order. Inlined, so
-    /// that each caller's loop is specialised to its `band` (not inlined, the sweep was
-    /// 3 % slower: fastest of 9 alternating `map_frames map 10000`, 1.71 s against 1.66 s).
-    #[inline(always)]
-    fn add_ring(
-        &mut self,
-        ring: &[RingCell],
-        decay: (f32, Look),
-        sensor: u8,
-        band: Option<OnBand>,
-    ) {
-        for c in ring {
-            self.add(*c, decay, sensor, band);
-        }
-    }
-
-    /// Adds a swept point's evidence to its world cell, once per reading, with the
-    /// reading's weight and the decay as seen at its time; on the band, `band` says how
-    /// ([`OnBand`]). Inlined into [`Self::add_ring`] and specialised there.
-    #[inline(always)]
-    fn add(
-        &mut self,
-        RingCell {
-            slot,
-            key: k,
-            delta,
-            wide,
-        }: RingCell,
-        (weight, look): (f32, Look),
-        sensor: u8,
-        band: Option<OnBand>,
-    ) {
-        let slot = slot as usize;
-        let tag = self.tag;
-        let (min, max) = (self.params.min, self.params.max);
-        let c = &mut self.cells[slot];
-        let held = if c.key == k {
-            *c
-        } else {
-            Cell { key: k, ..UNSEEN }
-        };
-        if held.mark >> SENSOR_BITS == tag || (wide && band.is_none() && held.mark & BIG == 0) {
-            return;
-        }
-        // Plain comparisons rather than `max` and `clamp`, which guard against NaN at a
-        // price on every point: neither the log-odds nor the weights are ever NaN.
-        let mut decayed = held.decayed(look);
-        let (unfree, peak) = band.map_or((false, None), |b| (b.unfree, b.peak));
-        if unfree && decayed < 0.0 {
-            decayed = 0.0;
-        }
-        let delta = match peak {
-            // p / p_peak = (1 + e^−l_peak) / (1 + e^−l), at most 1.
-            Some((norm, k)) => {
-                // An unknown cell's 1 + e^−0 is 2, exactly, without the `exp`.
-                let ratio = norm
-                    / if decayed == 0.0 {
-                        2.0
-                    } else {
-                        1.0 + (-decayed).exp()
-                    };
-                delta * k.share(if ratio < 1.0 { ratio } else { 1.0 })
-            }
-            None => delta,
-        };
-        let l = decayed + delta;
-        let odds = if l < min {
-            min
-        } else if l > max {
-            max
-        } else {
-            l
-        };
-        self.raised[slot] = u8::from(odds >= self.params.occupied_threshold);
-        let mark = tag << SENSOR_BITS
-            | if delta > 0.0 {
-                u32::from(sensor) | if wide { BIG } else { held.mark & BIG }
-            } else {
-                held.mark & (BIG | (BIG - 1))
-            };
-        self.big[slot] = u8::from(mark & BIG != 0);
-        *c = Cell {
-            key: k,
-            odds,
-            weight: if weight > held.weight {
-                weight
-            } else {
-                held.weight
-            },
-            mark,
-        };
     }
 
     /// Judges the map at `now_ns` with the platform at `pose` (odometry frame) against
@@ -978,17 +1087,20 @@ impl EvidenceMap {
         for ix in centre.0 - k..=centre.0 + k {
             let row = scan.wrap(scan.home.0, ix - centre.0) * self.side;
             for (iy0, from, to) in runs {
-                let raised = &mut self.raised[row + from..row + to];
+                let flags = &mut self.flags[row + from..row + to];
                 let mut j = 0;
-                while j < raised.len() {
-                    if let Some(word) = raised.get(j..j + 8)
-                        && word == [0; 8]
+                while j < flags.len() {
+                    if let Some(word) = flags.get(j..j + 8)
+                        && u64::from_ne_bytes([
+                            word[0], word[1], word[2], word[3], word[4], word[5], word[6], word[7],
+                        ]) & RAISED_WORD
+                            == 0
                     {
                         j += 8;
                         continue;
                     }
                     j += 1;
-                    if raised[j - 1] == 0 {
+                    if flags[j - 1] & RAISED == 0 {
                         continue;
                     }
                     let c = &self.cells[row + from + j - 1];
@@ -999,7 +1111,7 @@ impl EvidenceMap {
                     if c.decayed(look) < p.occupied_threshold {
                         // Faded below the threshold: it stays below, for every later
                         // look, until new evidence raises it again.
-                        raised[j - 1] = 0;
+                        flags[j - 1] &= !RAISED;
                         continue;
                     }
                     let q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
@@ -1096,7 +1208,7 @@ impl EvidenceMap {
 
 #[cfg(test)]
 mod tests {
-    use super::{EvidenceMap, floor_i32};
+    use super::{EvidenceMap, RAISED, ceil_usize, clamp_log_odds, floor_i32};
     use crate::config::Config;
     use nalgebra::{Isometry2, Point2};
 
@@ -1438,7 +1550,7 @@ mod tests {
         assert!(threat_ahead(&mut m, 400 * MS).is_some());
         // Ten decay times later it has faded, and the scan has lowered its cells.
         assert!(threat_ahead(&mut m, 20 * S).is_none());
-        assert!(m.raised.iter().all(|&r| r == 0));
+        assert!(m.flags.iter().all(|&f| f & RAISED == 0));
         // Judged at an earlier time, it is there again: the same answer as before.
         assert!(threat_ahead(&mut m, 400 * MS).is_some());
         assert!(threat_ahead(&mut m, 20 * S).is_none());
@@ -1526,6 +1638,59 @@ mod tests {
                 assert_ne!(super::key(4, ix), super::key(4, ix + d * n), "{ix} {d}");
             }
             assert_eq!(super::key(ix, 4), super::key(ix + 65_536 * n, 4));
+        }
+    }
+
+    #[test]
+    fn the_log_odds_clamp_is_the_chained_comparison() {
+        let chained = |l: f32| {
+            if l < -2.0 {
+                -2.0
+            } else if l > 3.0 {
+                3.0
+            } else {
+                l
+            }
+        };
+        for l in [
+            -5.0, -2.0, -1.999, -0.0, 0.0, 0.5, 2.999, 3.0, 3.001, 1e30, -1e30,
+        ] {
+            assert_eq!(
+                clamp_log_odds(l, -2.0, 3.0).to_bits(),
+                chained(l).to_bits(),
+                "{l}"
+            );
+        }
+    }
+
+    #[test]
+    fn ceil_usize_is_the_ceil_cast() {
+        let special = [
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            1.0 + f64::EPSILON,
+            2.5,
+            84.000_000_001,
+            -0.5,
+            -1.5,
+            1e30,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            4503599627370495.5,
+        ];
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let random = (0..100_000).map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x as i64 as f64) * 1e-15
+        });
+        for v in special.into_iter().chain(random) {
+            assert_eq!(ceil_usize(v), v.ceil() as usize, "{v}");
         }
     }
 
