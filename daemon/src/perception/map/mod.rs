@@ -1642,22 +1642,14 @@ mod tests {
     }
 
     #[test]
-    fn the_log_odds_clamp_is_the_chained_comparison() {
-        let chained = |l: f32| {
-            if l < -2.0 {
-                -2.0
-            } else if l > 3.0 {
-                3.0
-            } else {
-                l
-            }
-        };
+    fn the_log_odds_clamp_is_the_clamp() {
         for l in [
-            -5.0, -2.0, -1.999, -0.0, 0.0, 0.5, 2.999, 3.0, 3.001, 1e30, -1e30,
+            -5.0f32, -2.0, -1.999, -0.0, 0.0, 0.5, 2.999, 3.0, 3.001, 1e30, -1e30,
         ] {
+            let want = l.clamp(-2.0, 3.0);
             assert_eq!(
                 clamp_log_odds(l, -2.0, 3.0).to_bits(),
-                chained(l).to_bits(),
+                want.to_bits(),
                 "{l}"
             );
         }
