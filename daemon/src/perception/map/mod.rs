@@ -454,39 +454,51 @@ fn clamp_log_odds(l: f32, min: f32, max: f32) -> f32 {
     if above_min < max { above_min } else { max }
 }
 
-/// What the slot `c` holds for world cell `k`: its cell, or an unknown one if it holds
-/// another world cell (or none).
+/// Adds a ring's evidence point by point, in order, once per reading of tag `tag` per
+/// cell: `evidence` takes a point and what its slot holds for the point's world cell
+/// (its cell, or an unknown one if the slot holds another world cell or none) and
+/// gives the cell's new log-odds and mark, or nothing to leave it; the cell keeps the
+/// newer of `weight` and its own weight, and its flags follow (raised at
+/// `occupied_threshold`). The loop of [`add_band`] and [`add_free`], inlined into
+/// each. (Plain comparisons rather than `max`, which guards against NaN at a price on
+/// every point: neither the log-odds nor the weights are ever NaN.)
 #[inline(always)]
-fn held_for(c: &Cell, k: u32) -> Cell {
-    if c.key == k {
-        *c
-    } else {
-        Cell { key: k, ..UNSEEN }
-    }
-}
-
-/// Writes a swept point's evidence into its slot: `cell` and its `flag` take the new
-/// log-odds `odds` and `mark`, and the newer of `weight` and the weight `held` had.
-/// (Plain comparisons rather than `max`, which guards against NaN at a price on every
-/// point: neither the log-odds nor the weights are ever NaN.)
-#[inline(always)]
-fn store(
-    (cell, flag): (&mut Cell, &mut u8),
-    held: Cell,
-    (odds, weight, mark): (f32, f32, u32),
-    occupied_threshold: f32,
+fn update_ring(
+    ring: &[RingCell],
+    (tag, weight, occupied_threshold): (u32, f32, f32),
+    (cells, flags): (&mut [Cell], &mut [u8]),
+    mut evidence: impl FnMut(&RingCell, Cell) -> Option<(f32, u32)>,
 ) {
-    *cell = Cell {
-        key: held.key,
-        odds,
-        weight: if weight > held.weight {
-            weight
+    for point in ring {
+        let slot = point.slot as usize;
+        let c = &mut cells[slot];
+        let held = if c.key == point.key {
+            *c
         } else {
-            held.weight
-        },
-        mark,
-    };
-    *flag = u8::from(odds >= occupied_threshold) | if mark & BIG != 0 { IS_BIG } else { 0 };
+            Cell {
+                key: point.key,
+                ..UNSEEN
+            }
+        };
+        if held.mark >> SENSOR_BITS == tag {
+            continue;
+        }
+        let Some((odds, mark)) = evidence(point, held) else {
+            continue;
+        };
+        *c = Cell {
+            key: held.key,
+            odds,
+            weight: if weight > held.weight {
+                weight
+            } else {
+                held.weight
+            },
+            mark,
+        };
+        flags[slot] =
+            u8::from(odds >= occupied_threshold) | if mark & BIG != 0 { IS_BIG } else { 0 };
+    }
 }
 
 /// Adds the evidence of a reading's band, point by point in order, once per reading
@@ -501,22 +513,10 @@ fn add_band(
     (weight, look): (f32, Look),
     p: &Params,
     OnBand { unfree, peak }: OnBand,
-    (cells, flags): (&mut [Cell], &mut [u8]),
+    cells_and_flags: (&mut [Cell], &mut [u8]),
 ) {
-    let (min, max) = (p.min, p.max);
-    for &RingCell {
-        slot,
-        key: k,
-        delta,
-        wide,
-    } in ring
-    {
-        let slot = slot as usize;
-        let c = &mut cells[slot];
-        let held = held_for(c, k);
-        if held.mark >> SENSOR_BITS == tag {
-            continue;
-        }
+    let limits = (tag, weight, p.occupied_threshold);
+    update_ring(ring, limits, cells_and_flags, |point, held| {
         let mut decayed = held.decayed(look);
         if unfree && decayed < 0.0 {
             decayed = 0.0;
@@ -531,24 +531,18 @@ fn add_band(
                     } else {
                         1.0 + (-decayed).exp()
                     };
-                delta * k.share(if ratio < 1.0 { ratio } else { 1.0 })
+                point.delta * k.share(if ratio < 1.0 { ratio } else { 1.0 })
             }
-            None => delta,
+            None => point.delta,
         };
-        let odds = clamp_log_odds(decayed + delta, min, max);
         let mark = tag << SENSOR_BITS
             | if delta > 0.0 {
-                u32::from(sensor) | if wide { BIG } else { held.mark & BIG }
+                u32::from(sensor) | if point.wide { BIG } else { held.mark & BIG }
             } else {
                 held.mark & (BIG | (BIG - 1))
             };
-        store(
-            (c, &mut flags[slot]),
-            held,
-            (odds, weight, mark),
-            p.occupied_threshold,
-        );
-    }
+        Some((clamp_log_odds(decayed + delta, p.min, p.max), mark))
+    });
 }
 
 /// Finds the cells of one free ring's points, in the order of `arc`: the ring at
@@ -565,11 +559,6 @@ fn find_free(
     (grid, rows, columns): (&Sweep, &[u32], &[u32]),
     ring: &mut Vec<RingCell>,
 ) {
-    // Written into the spare capacity and the length set once, rather than pushed
-    // point by point (a push stores the length back on every point).
-    ring.reserve(arc.len());
-    let spare = ring.spare_capacity_mut();
-    let mut kept = 0;
     for point in arc {
         if point.gamma <= 0.0 {
             continue;
@@ -578,18 +567,14 @@ fn find_free(
         let Some((slot, key)) = grid.cell(q, rows, columns) else {
             continue;
         };
-        spare[kept].write(RingCell {
+        ring.push(RingCell {
             slot: slot as u32,
             key,
             // (free · γ) · w, as it always was.
             delta: (point.free * w) as f32,
             wide: false,
         });
-        kept += 1;
     }
-    let len = ring.len() + kept;
-    // SAFETY: the first `kept` elements of the spare capacity were written just now.
-    unsafe { ring.set_len(len) };
 }
 
 /// Adds one free ring's evidence (every `delta` < 0), what [`add_band`] does with
@@ -602,27 +587,17 @@ fn add_free(
     tag: u32,
     (weight, look): (f32, Look),
     p: &Params,
-    (cells, flags): (&mut [Cell], &mut [u8]),
+    cells_and_flags: (&mut [Cell], &mut [u8]),
 ) {
-    let (min, max, threshold) = (p.min, p.max, p.occupied_threshold);
-    for &RingCell {
-        slot,
-        key: k,
-        delta,
-        wide,
-    } in ring
-    {
-        let slot = slot as usize;
-        let c = &mut cells[slot];
-        let held = held_for(c, k);
-        if held.mark >> SENSOR_BITS == tag || (wide && held.mark & BIG == 0) {
-            continue;
+    let limits = (tag, weight, p.occupied_threshold);
+    update_ring(ring, limits, cells_and_flags, |point, held| {
+        if point.wide && held.mark & BIG == 0 {
+            return None;
         }
-        let odds = clamp_log_odds(held.decayed(look) + delta, min, max);
+        let odds = clamp_log_odds(held.decayed(look) + point.delta, p.min, p.max);
         // Free evidence keeps the sensor and the bigness ([`add_band`]'s `delta ≤ 0` case).
-        let mark = tag << SENSOR_BITS | held.mark & (BIG | (BIG - 1));
-        store((c, &mut flags[slot]), held, (odds, weight, mark), threshold);
-    }
+        Some((odds, tag << SENSOR_BITS | held.mark & (BIG | (BIG - 1))))
+    });
 }
 
 /// The rolling evidence grid.
