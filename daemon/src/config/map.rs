@@ -213,8 +213,9 @@ mod tests {
             ..MapConfig::default()
         };
         assert_eq!(errors(&nan), ["perception.map.unobserved_decay"]);
+        // Equal to decay: the plain decay, valid.
         let plain = MapConfig {
-            unobserved_decay: f64::INFINITY,
+            unobserved_decay: MapConfig::default().decay,
             ..MapConfig::default()
         };
         assert!(errors(&plain).is_empty());
