@@ -47,6 +47,15 @@ fn main() {
     let dump_at = std::env::var("DUMP_AT")
         .ok()
         .and_then(|v| v.parse::<u64>().ok());
+    // `STEP_MS=<ms>`: print every that many ticks (default 500), from `FROM_MS` on.
+    let env_u64 = |name: &str, default: u64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or(default)
+            .max(1)
+    };
+    let (step, from) = (env_u64("STEP_MS", 500), env_u64("FROM_MS", 1));
     let mut k = 0u64;
     while !run.over() {
         let s = *run.tick();
@@ -54,12 +63,12 @@ fn main() {
         if dump_at == Some(k) {
             dump(&run);
         }
-        if k.is_multiple_of(500) {
+        if k >= from && k.is_multiple_of(step) {
             let p = run.sim().pose();
             let t = run.sim().twist();
             let th = run.snapshot().threat;
             println!(
-                "t {:5.1} pose ({:5.2} {:5.2} {:5.1}°) v ({:5.2} {:5.2} {:5.2}) F {:4.2} flags {:#x} threat {} | oracle F {:4.2} {}",
+                "t {:6.3} pose ({:5.2} {:5.2} {:5.1}°) v ({:5.2} {:5.2} {:5.2}) F {:4.2} flags {:#x} threat {} | oracle F {:4.2} {}",
                 k as f64 / 1000.0,
                 p.translation.x,
                 p.translation.y,
@@ -70,8 +79,8 @@ fn main() {
                 s.magnitude_n,
                 s.flags,
                 th.map_or("-".into(), |t| format!(
-                    "s{} x {:.3} pt ({:.3} {:.3}) held {}",
-                    t.sensor, t.path_length_m, t.point.x, t.point.y, t.held
+                    "s{} x {:.3} ttc {:.2} presence {:.2} pt ({:.3} {:.3}) held {}",
+                    t.sensor, t.path_length_m, t.ttc_s, t.presence, t.point.x, t.point.y, t.held
                 )),
                 run.verdict().force_n,
                 run.verdict().threat.map_or("-".into(), |t| format!(
