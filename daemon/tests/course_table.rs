@@ -96,7 +96,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (26, 176),
+        (38, 176),
         "update the README's account"
     );
     let hit: Vec<&str> = shipped
@@ -106,7 +106,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .collect();
     let hit_in = ["chair_in_path", "sideways_to_wall"];
     assert!(
-        hit.len() == 7 && hit.iter().all(|s| hit_in.contains(s)),
+        hit.len() == 8 && hit.iter().all(|s| hit_in.contains(s)),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place

@@ -19,6 +19,19 @@
 //! away, or turning away, releases the hold at once, since the direction is the new
 //! motion's.
 //!
+//! The hold also remembers how fast the platform went (`collision.speed_memory`, a
+//! time constant): the speed it is judged at is at least the last speed it reached,
+//! faded by `exp(−age / memory)`. Presence is a function of the time to collision
+//! (the horizon taper), so without the memory an obstacle a metre ahead left the path
+//! as soon as the operator eased off in answer to its force (its time to collision
+//! grew past the horizon), the force vanished, the operator sped up, and the force
+//! came back: a pulse train at about 2 Hz, which the oracle (the same hold on the true
+//! world) had too, so no perception could meet the course's one-onset goal. With the
+//! memory, an operator who slows down for an obstacle keeps feeling it while the
+//! remembered speed fades, and the force follows the platform's distance, not the
+//! operator's easing. Speeding up past the memory is judged as it is, and the
+//! direction is always the current motion's.
+//!
 //! The exact model's path depends on the twist's direction only, and its times scale
 //! with its speed, so judging at another speed is exact. The thesis model's collision
 //! area does not scale that way; it is kept as the spec gives it and is never held.
@@ -37,6 +50,11 @@ pub struct Hold {
     wheel_base: f64,
     /// The direction of the last twist faster than [`REST_SPEED`], at unit speed.
     last_motion: Option<Twist>,
+    /// The time constant of the speed memory (ns; 0: none).
+    memory_ns: f64,
+    /// The remembered speed and when it was the platform's speed: it fades as
+    /// `exp(−age / memory)`.
+    peak: (f64, u64),
 }
 
 /// The twist a path is judged under, and how its times map to the real twist's.
@@ -52,17 +70,27 @@ pub struct Judged {
 
 impl Hold {
     /// A hold at `speed` (m/s; 0 turns it off) for a base of wheel geometry
-    /// `wheel_base` (`l1 + l2`, m).
-    pub fn new(speed: f64, wheel_base: f64) -> Self {
+    /// `wheel_base` (`l1 + l2`, m), remembering the platform's speed with the time
+    /// constant `memory_s` (s; 0: no memory, the hold speed alone).
+    pub fn new(speed: f64, wheel_base: f64, memory_s: f64) -> Self {
+        let non_negative = |x: f64| if x.is_finite() { x.max(0.0) } else { 0.0 };
         Self {
-            speed: if speed.is_finite() {
-                speed.max(0.0)
-            } else {
-                0.0
-            },
+            speed: non_negative(speed),
             wheel_base,
             last_motion: None,
+            memory_ns: non_negative(memory_s) * 1e9,
+            peak: (0.0, 0),
         }
+    }
+
+    /// The remembered speed at `now_ns`: the last speed that was at least the memory
+    /// then, faded by `exp(−age / memory)` (0 without a memory).
+    pub fn remembered(&self, now_ns: u64) -> f64 {
+        if self.memory_ns <= 0.0 {
+            return 0.0;
+        }
+        let age = now_ns.saturating_sub(self.peak.1) as f64;
+        self.peak.0 * (-age / self.memory_ns).exp()
     }
 
     /// The platform's speed as its fastest wheel's rim speed, `|v_x| + |v_y| +
@@ -71,40 +99,51 @@ impl Hold {
         t.vx.abs() + t.vy.abs() + self.wheel_base * t.wz.abs()
     }
 
-    /// Keeps the direction `other` last moved in (across a reload).
+    /// Keeps the direction `other` last moved in and the speed it remembers (across a
+    /// reload).
     pub fn keep_motion_of(&mut self, other: &Self) {
         self.last_motion = other.last_motion;
+        self.peak = other.peak;
     }
 
-    /// Takes a new twist: remembers its direction when it moves.
-    pub fn observe(&mut self, twist: &Twist) {
+    /// Takes a new twist, in force from `now_ns`: remembers its direction when it
+    /// moves, and its speed when that is at least the remembered one.
+    pub fn observe(&mut self, twist: &Twist, now_ns: u64) {
         let s = self.platform_speed(twist);
         if s.is_finite() && s >= REST_SPEED {
             self.last_motion = Some(scaled(twist, 1.0 / s));
         }
+        if s.is_finite() && s >= self.remembered(now_ns) {
+            self.peak = (s, now_ns);
+        }
     }
 
-    /// The twist to judge the path of `twist` under.
-    pub fn judge(&self, twist: &Twist) -> Judged {
+    /// The twist to judge the path of `twist` under at `now_ns`: below the hold speed
+    /// or the remembered speed, whichever is higher, at that speed.
+    pub fn judge(&self, twist: &Twist, now_ns: u64) -> Judged {
         let real = Judged {
             twist: *twist,
             scale: 1.0,
             held: false,
         };
-        let s = self.platform_speed(twist);
-        if self.speed <= 0.0 || !s.is_finite() || s >= self.speed {
+        if self.speed <= 0.0 {
             return real;
         }
-        if s >= REST_SPEED.min(self.speed) {
+        let floor = self.speed.max(self.remembered(now_ns));
+        let s = self.platform_speed(twist);
+        if !s.is_finite() || s >= floor {
+            return real;
+        }
+        if s >= REST_SPEED.min(floor) {
             return Judged {
-                twist: scaled(twist, self.speed / s),
-                scale: s / self.speed,
+                twist: scaled(twist, floor / s),
+                scale: s / floor,
                 held: true,
             };
         }
         match self.last_motion {
             Some(unit) => Judged {
-                twist: scaled(&unit, self.speed),
+                twist: scaled(&unit, floor),
                 scale: 0.0,
                 held: true,
             },
@@ -141,26 +180,26 @@ mod tests {
 
     #[test]
     fn fast_twists_are_judged_as_they_are() {
-        let hold = Hold::new(0.2, WHEEL_BASE);
+        let hold = Hold::new(0.2, WHEEL_BASE, 0.0);
         let t = Twist::new(0.5, 0.0, 0.1);
         assert_eq!(
-            hold.judge(&t),
+            hold.judge(&t, 0),
             Judged {
                 twist: t,
                 scale: 1.0,
                 held: false
             }
         );
-        let off = Hold::new(0.0, WHEEL_BASE);
+        let off = Hold::new(0.0, WHEEL_BASE, 0.0);
         let slow = Twist::new(0.01, 0.0, 0.0);
-        assert!(!off.judge(&slow).held);
+        assert!(!off.judge(&slow, 0).held);
     }
 
     #[test]
     fn slow_twists_are_judged_at_the_hold_speed_in_their_direction() {
-        let hold = Hold::new(0.2, WHEEL_BASE);
+        let hold = Hold::new(0.2, WHEEL_BASE, 0.0);
         let t = Twist::new(0.05, 0.0, 0.05);
-        let j = hold.judge(&t);
+        let j = hold.judge(&t, 0);
         assert!(j.held);
         assert!((hold.platform_speed(&j.twist) - 0.2).abs() < 1e-12);
         assert!(
@@ -172,20 +211,95 @@ mod tests {
 
     #[test]
     fn at_rest_the_last_motion_is_held_and_moving_away_releases_it() {
-        let mut hold = Hold::new(0.2, WHEEL_BASE);
+        let mut hold = Hold::new(0.2, WHEEL_BASE, 0.0);
         // Nothing has moved yet: a stationary platform has nothing to hold.
-        assert!(!hold.judge(&Twist::default()).held);
-        hold.observe(&Twist::new(0.4, 0.0, 0.0));
-        hold.observe(&Twist::new(0.001, 0.0, 0.0)); // below REST_SPEED: noise
-        let j = hold.judge(&Twist::default());
+        assert!(!hold.judge(&Twist::default(), 0).held);
+        hold.observe(&Twist::new(0.4, 0.0, 0.0), 0);
+        hold.observe(&Twist::new(0.001, 0.0, 0.0), 0); // below REST_SPEED: noise
+        let j = hold.judge(&Twist::default(), 0);
         assert!(j.held && j.scale == 0.0);
         assert_eq!(j.twist, Twist::new(0.2, 0.0, 0.0));
         // Backing away: the direction is the new motion's.
-        hold.observe(&Twist::new(-0.05, 0.0, 0.0));
+        hold.observe(&Twist::new(-0.05, 0.0, 0.0), 0);
         assert_eq!(
-            hold.judge(&Twist::default()).twist,
+            hold.judge(&Twist::default(), 0).twist,
             Twist::new(-0.2, 0.0, 0.0)
         );
+    }
+
+    const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn a_platform_that_slows_down_is_judged_at_the_speed_it_remembers() {
+        let mut hold = Hold::new(0.1, WHEEL_BASE, 2.0);
+        hold.observe(&Twist::new(0.4, 0.0, 0.0), 10 * S);
+        // Easing off to 0.15 m/s: judged at the remembered 0.4 m/s, faded for 1 s.
+        let slow = Twist::new(0.15, 0.0, 0.0);
+        hold.observe(&slow, 11 * S);
+        let remembered = 0.4 * (-0.5f64).exp();
+        assert!((hold.remembered(11 * S) - remembered).abs() < 1e-12);
+        let j = hold.judge(&slow, 11 * S);
+        assert!(j.held);
+        assert!((j.twist.vx - remembered).abs() < 1e-12 && j.twist.vy == 0.0);
+        assert!((j.scale - 0.15 / remembered).abs() < 1e-12);
+        // Once the memory has faded below the twist, the twist is judged as it is...
+        assert!(!hold.judge(&slow, 13 * S).held);
+        // ... and below the hold speed, at the hold speed, as without a memory.
+        let creep = Twist::new(0.05, 0.0, 0.0);
+        let j = hold.judge(&creep, 60 * S);
+        assert!(j.held && (j.twist.vx - 0.1).abs() < 1e-12);
+        // A faster twist is remembered afresh.
+        hold.observe(&Twist::new(0.6, 0.0, 0.0), 61 * S);
+        assert!((hold.remembered(61 * S) - 0.6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_remembered_speed_fades_continuously_and_keeps_the_current_direction() {
+        let mut hold = Hold::new(0.1, WHEEL_BASE, 2.0);
+        hold.observe(&Twist::new(0.5, 0.0, 0.0), 0);
+        let turning = Twist::new(0.0, 0.1, 0.2);
+        hold.observe(&turning, S);
+        let mut last = f64::INFINITY;
+        // Every millisecond for 6 s: the judged speed never grows, never jumps by more
+        // than the fade of one step, and is the current twist's direction scaled.
+        for ms in 1_000..7_000u64 {
+            let j = hold.judge(&turning, ms * 1_000_000);
+            let speed = hold.platform_speed(&j.twist);
+            assert!(speed <= last + 1e-12);
+            if last.is_finite() {
+                assert!(last - speed < 0.5 * 1e-3 / 2.0 + 1e-12, "a step at {ms} ms");
+            }
+            assert!(j.twist.vx == 0.0 && (j.twist.wz / j.twist.vy - 2.0).abs() < 1e-12);
+            last = speed;
+        }
+        // At rest, the last motion at the remembered speed (or the hold's, once faded).
+        let j = hold.judge(&Twist::default(), 2 * S);
+        assert!(j.held && j.scale == 0.0);
+        assert!((hold.platform_speed(&j.twist) - hold.remembered(2 * S)).abs() < 1e-12);
+        assert!(j.twist.vx == 0.0 && j.twist.vy > 0.0);
+    }
+
+    #[test]
+    fn no_memory_is_the_hold_speed_alone_and_a_reload_keeps_the_memory() {
+        let mut none = Hold::new(0.1, WHEEL_BASE, 0.0);
+        none.observe(&Twist::new(0.5, 0.0, 0.0), 0);
+        assert_eq!(none.remembered(0), 0.0);
+        assert!(!none.judge(&Twist::new(0.2, 0.0, 0.0), S).held);
+        // The hold turned off (hold_distance 0) remembers nothing either.
+        let mut off = Hold::new(0.0, WHEEL_BASE, 2.0);
+        off.observe(&Twist::new(0.5, 0.0, 0.0), 0);
+        assert!(!off.judge(&Twist::new(0.2, 0.0, 0.0), S).held);
+        // Non-finite or negative memories are none.
+        for bad in [f64::NAN, -1.0, f64::INFINITY] {
+            let mut h = Hold::new(0.1, WHEEL_BASE, bad);
+            h.observe(&Twist::new(0.5, 0.0, 0.0), 0);
+            assert_eq!(h.remembered(S), 0.0);
+        }
+        let mut old = Hold::new(0.1, WHEEL_BASE, 2.0);
+        old.observe(&Twist::new(0.5, 0.0, 0.0), 0);
+        let mut new = Hold::new(0.1, WHEEL_BASE, 2.0);
+        new.keep_motion_of(&old);
+        assert_eq!(new.remembered(S), old.remembered(S));
     }
 
     #[test]

@@ -91,6 +91,11 @@ pub struct CollisionConfig {
     /// speed, in the direction it moves or last moved, so an obstacle it was pushing
     /// towards keeps pushing back while it stands in front of it.
     pub hold_distance: f64,
+    /// Time constant of the hold's speed memory (s; 0: none): a platform that slows
+    /// down is judged at no less than the last speed it reached, faded by
+    /// `exp(−age / speed_memory)`, so an operator who eases off in answer to a force
+    /// keeps feeling it instead of a pulse train (`collision/hold.rs`).
+    pub speed_memory: f64,
     /// The last part of the horizon over which a threat's presence rises from 0 to 1
     /// (s of time to collision under the judged twist; 0: it steps), so the force does
     /// not step when an obstacle crosses the horizon (SPEC §8.2).
@@ -113,6 +118,7 @@ impl Default for CollisionConfig {
             trim_cone: TrimCone::Matched,
             trim_memory: 1.0,
             hold_distance: 0.5,
+            speed_memory: 2.0,
             horizon_taper: 1.0,
             predict_with: PredictWith::Measured,
         }
@@ -129,6 +135,7 @@ impl CollisionConfig {
         }
         v.non_negative(format!("{key}.hold_distance"), self.hold_distance);
         v.within(format!("{key}.trim_memory"), self.trim_memory, 0.0..=10.0);
+        v.within(format!("{key}.speed_memory"), self.speed_memory, 0.0..=60.0);
         v.within(
             format!("{key}.horizon_taper"),
             self.horizon_taper,

@@ -150,7 +150,7 @@ impl Perception {
     /// Takes a twist received at `stamp_ns`.
     pub fn take_twist(&mut self, twist: Twist, stamp_ns: u64) {
         self.odometry.update(twist, stamp_ns);
-        self.hold.observe(&self.odometry.twist());
+        self.hold.observe(&self.odometry.twist(), stamp_ns);
     }
 
     /// The twist in force.
@@ -222,7 +222,7 @@ impl Perception {
             .history(now_ns, |then| now_pose * then, &mut self.history);
         self.evidence
             .fill(&self.platform, &self.readings[..n], &self.history[..m]);
-        let judged = self.hold.judge(twist);
+        let judged = self.hold.judge(twist, now_ns);
         let path = self.model.path(&judged.twist);
         let threat = evaluate(
             &self.beam,
@@ -243,7 +243,7 @@ impl Perception {
     /// [`Self::evaluate`] on the evidence map.
     fn evaluate_map(&mut self, now_ns: u64, twist: &Twist) -> Option<Threat> {
         let pose = self.odometry.pose_at(now_ns);
-        let judged = self.hold.judge(twist);
+        let judged = self.hold.judge(twist, now_ns);
         let path = self.model.path(&judged.twist);
         let reach = match self.model {
             crate::collision::Model::Exact(_) => {
@@ -334,6 +334,7 @@ fn hold_of(config: &Config) -> Hold {
     Hold::new(
         distance / config.platform.horizon,
         config.platform.l1 + config.platform.l2,
+        config.collision.speed_memory,
     )
 }
 
@@ -430,12 +431,12 @@ mod tests {
         config.collision.hold_distance = 0.5;
         config.collision.model = crate::config::ModelKind::Thesis;
         let mut hold = hold_of(&config);
-        hold.observe(&Twist::new(0.3, 0.0, 0.0));
-        assert!(!hold.judge(&Twist::default()).held);
+        hold.observe(&Twist::new(0.3, 0.0, 0.0), 0);
+        assert!(!hold.judge(&Twist::default(), 1_000).held);
         config.collision.model = crate::config::ModelKind::Exact;
         let mut hold = hold_of(&config);
-        hold.observe(&Twist::new(0.3, 0.0, 0.0));
-        assert!(hold.judge(&Twist::default()).held);
+        hold.observe(&Twist::new(0.3, 0.0, 0.0), 0);
+        assert!(hold.judge(&Twist::default(), 1_000).held);
     }
 
     /// The references with `collision.predict_with` set, the wall 1.5 m ahead of the
@@ -742,9 +743,9 @@ mod tests {
         use crate::haptics::law::Law;
         let platform = Platform::from_config(config);
         let mut hold = hold_of(config);
-        hold.observe(&Twist::new(0.3, 0.0, 0.0));
-        hold.observe(&twist);
-        let judged = hold.judge(&twist);
+        hold.observe(&Twist::new(0.3, 0.0, 0.0), 0);
+        hold.observe(&twist, 1_000);
+        let judged = hold.judge(&twist, 1_000);
         let path = Model::from_config(config).path(&judged.twist);
         let o = threat::Obstacle {
             reading: Reading::new(8, 1.0, 0),

@@ -185,7 +185,7 @@ impl ClosedLoop {
         let dt = step.advanced_ns as f64 * 1e-9;
         self.tick.tick(now, dt, &self.snapshot, &mut self.sample);
         if let Some(oracle) = &mut self.oracle {
-            self.verdict = oracle.judge(self.sim.world(), &self.sim.pose(), &self.sim.twist());
+            self.verdict = oracle.judge(self.sim.world(), &self.sim.pose(), &self.sim.twist(), now);
         }
         self.peak_force_n = self.peak_force_n.max(f64::from(self.sample.magnitude_n));
         self.threat_ticks += u64::from(self.snapshot.threat.is_some());

@@ -29,7 +29,7 @@
 //! use nalgebra::{Isometry2, Point2};
 //! let world = World::new(vec![Shape::segment(Point2::new(2.0, -3.0), Point2::new(2.0, 3.0))]);
 //! let mut oracle = Oracle::new(&Config::default());
-//! let v = oracle.judge(&world, &Isometry2::identity(), &Twist::new(0.5, 0.0, 0.0));
+//! let v = oracle.judge(&world, &Isometry2::identity(), &Twist::new(0.5, 0.0, 0.0), 0);
 //! let threat = v.threat.unwrap();
 //! assert!((threat.path_length_m - (2.0 - 0.293)).abs() < 1e-12);
 //! assert!((v.force_n - (4.0 * 0.293 + 2.0 * 0.5)).abs() < 1e-9); // linear law
@@ -81,6 +81,7 @@ impl Oracle {
             hold: Hold::new(
                 config.collision.hold_distance / platform.horizon,
                 platform.wheel_base,
+                config.collision.speed_memory,
             ),
             law: Law::from_config(&config.haptics, platform.v_max),
             f_max: config.haptics.f_max,
@@ -91,10 +92,17 @@ impl Oracle {
     }
 
     /// Judges the world with the platform at `pose` (base frame → world) under the true
-    /// `twist`; the hold remembers the twist's direction, so call it on every tick.
-    pub fn judge(&mut self, world: &World, pose: &Isometry2<f64>, twist: &Twist) -> Verdict {
-        self.hold.observe(twist);
-        let judged = self.hold.judge(twist);
+    /// `twist` at `now_ns`; the hold remembers the twist's direction and speed, so call
+    /// it on every tick.
+    pub fn judge(
+        &mut self,
+        world: &World,
+        pose: &Isometry2<f64>,
+        twist: &Twist,
+        now_ns: u64,
+    ) -> Verdict {
+        self.hold.observe(twist, now_ns);
+        let judged = self.hold.judge(twist, now_ns);
         let path = self.model.path(&judged.twist);
         // The same presence taper as the perception's, under the judged twist, before
         // the times become the real twist's.
@@ -530,7 +538,12 @@ mod tests {
         );
         let world = World::new(vec![wall]);
         let mut oracle = Oracle::new(&Config::default());
-        let v = oracle.judge(&world, &Isometry2::identity(), &Twist::new(0.5, 0.0, 0.0));
+        let v = oracle.judge(
+            &world,
+            &Isometry2::identity(),
+            &Twist::new(0.5, 0.0, 0.0),
+            0,
+        );
         assert_eq!(v, Verdict::default());
     }
 
@@ -558,17 +571,45 @@ mod tests {
         )]);
         let mut oracle = Oracle::new(&Config::default());
         let pose = Isometry2::identity();
-        let moving = oracle.judge(&world, &pose, &Twist::new(0.3, 0.0, 0.0));
+        let moving = oracle.judge(&world, &pose, &Twist::new(0.3, 0.0, 0.0), 0);
         assert!(moving.force_n > 0.0);
-        let held = oracle.judge(&world, &pose, &Twist::default());
+        let held = oracle.judge(&world, &pose, &Twist::default(), 1_000_000);
         let t = held.threat.expect("held");
         assert!(t.held && t.approach_speed_mps == 0.0);
         assert!((t.path_length_m - (0.6 - FOOT.front)).abs() < 1e-12);
         // Linear law at rest: the spring alone, 4·(2 − 0.307).
         assert!((held.force_n - 4.0 * (2.0 - 0.307)).abs() < 1e-9);
         // Backing away releases it.
-        let away = oracle.judge(&world, &pose, &Twist::new(-0.2, 0.0, 0.0));
+        let away = oracle.judge(&world, &pose, &Twist::new(-0.2, 0.0, 0.0), 2_000_000);
         assert_eq!(away, Verdict::default());
+    }
+
+    /// The oracle's force before a wall 1.3 m ahead: at 0.3 m/s, then 0.1 s later at
+    /// 0.15 m/s, where the wall's time to collision (6.7 s) is beyond the horizon.
+    fn easing_off(speed_memory: f64) -> (f64, f64) {
+        let world = World::new(vec![Shape::segment(
+            Point2::new(1.3, -3.0),
+            Point2::new(1.3, 3.0),
+        )]);
+        let mut config = Config::default();
+        config.collision.speed_memory = speed_memory;
+        let mut oracle = Oracle::new(&config);
+        let pose = Isometry2::identity();
+        let fast = oracle.judge(&world, &pose, &Twist::new(0.3, 0.0, 0.0), 0);
+        let eased = oracle.judge(&world, &pose, &Twist::new(0.15, 0.0, 0.0), 100_000_000);
+        (fast.force_n, eased.force_n)
+    }
+
+    #[test]
+    fn an_operator_who_eases_off_before_a_wall_still_feels_it() {
+        // Without the speed memory the force vanished as the operator eased off, so
+        // the operator sped up and it came back: the pulse train of the course.
+        let (fast, eased) = easing_off(0.0);
+        assert!(fast > 3.0 && eased == 0.0, "{fast} {eased}");
+        // With it the wall stays in the path, judged at the remembered speed (0.3 m/s
+        // faded for 0.1 s), and only the damping falls with the real approach speed.
+        let (fast, eased) = easing_off(Config::default().collision.speed_memory);
+        assert!(eased > 0.8 * fast, "{fast} {eased}");
     }
 
     #[test]
