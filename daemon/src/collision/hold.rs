@@ -30,7 +30,12 @@
 //! memory, an operator who slows down for an obstacle keeps feeling it while the
 //! remembered speed fades, and the force follows the platform's distance, not the
 //! operator's easing. Speeding up past the memory is judged as it is, and the
-//! direction is always the current motion's.
+//! direction is always the current motion's. The memory fades only while the
+//! platform moves: a platform that stands is judged at the speed it had when it
+//! stopped, so the obstacle that stopped it keeps pushing back at the law's own
+//! force for that distance, rather than on the presence taper's ramp (at the hold
+//! speed alone, an obstacle 0.4–0.5 m ahead stood on a ramp of 60 N/m, and a few
+//! centimetres of the map's cells were newtons against the oracle).
 //!
 //! The exact model's path depends on the twist's direction only, and its times scale
 //! with its speed, so judging at another speed is exact. The thesis model's collision
@@ -53,8 +58,11 @@ pub struct Hold {
     /// The time constant of the speed memory (ns; 0: none).
     memory_ns: f64,
     /// The remembered speed and when it was the platform's speed: it fades as
-    /// `exp(−age / memory)`.
+    /// `exp(−age / memory)` while the platform moves.
     peak: (f64, u64),
+    /// The platform stands (below [`REST_SPEED`]): the remembered speed is held as it
+    /// was when it stopped.
+    resting: bool,
 }
 
 /// The twist a path is judged under, and how its times map to the real twist's.
@@ -80,14 +88,19 @@ impl Hold {
             last_motion: None,
             memory_ns: non_negative(memory_s) * 1e9,
             peak: (0.0, 0),
+            resting: false,
         }
     }
 
     /// The remembered speed at `now_ns`: the last speed that was at least the memory
-    /// then, faded by `exp(−age / memory)` (0 without a memory).
+    /// then, faded by `exp(−age / memory)` over the time the platform moved since (0
+    /// without a memory).
     pub fn remembered(&self, now_ns: u64) -> f64 {
         if self.memory_ns <= 0.0 {
             return 0.0;
+        }
+        if self.resting {
+            return self.peak.0;
         }
         let age = now_ns.saturating_sub(self.peak.1) as f64;
         self.peak.0 * (-age / self.memory_ns).exp()
@@ -104,17 +117,33 @@ impl Hold {
     pub fn keep_motion_of(&mut self, other: &Self) {
         self.last_motion = other.last_motion;
         self.peak = other.peak;
+        self.resting = other.resting;
     }
 
     /// Takes a new twist, in force from `now_ns`: remembers its direction when it
-    /// moves, and its speed when that is at least the remembered one.
+    /// moves, and its speed when that is at least the remembered one. While it stands
+    /// the remembered speed is held; it fades on from where it was once the platform
+    /// moves again (so it never jumps).
     pub fn observe(&mut self, twist: &Twist, now_ns: u64) {
         let s = self.platform_speed(twist);
-        if s.is_finite() && s >= REST_SPEED {
+        if !s.is_finite() {
+            return;
+        }
+        if s >= REST_SPEED {
             self.last_motion = Some(scaled(twist, 1.0 / s));
         }
-        if s.is_finite() && s >= self.remembered(now_ns) {
+        let remembered = self.remembered(now_ns);
+        if s >= remembered {
             self.peak = (s, now_ns);
+            self.resting = false;
+        } else if s < REST_SPEED {
+            if !self.resting {
+                self.peak = (remembered, now_ns);
+                self.resting = true;
+            }
+        } else if self.resting {
+            self.peak = (remembered, now_ns);
+            self.resting = false;
         }
     }
 
@@ -280,6 +309,28 @@ mod tests {
     }
 
     #[test]
+    fn a_standing_platform_keeps_its_memory_and_fades_on_from_it_once_it_moves() {
+        let mut hold = Hold::new(0.1, WHEEL_BASE, 2.0);
+        hold.observe(&Twist::new(0.4, 0.0, 0.0), 0);
+        hold.observe(&Twist::new(0.2, 0.0, 0.0), S / 2);
+        let stopped = 0.4 * (-0.5f64).exp();
+        hold.observe(&Twist::default(), S);
+        assert!((hold.remembered(S) - stopped).abs() < 1e-12);
+        // A minute at rest: judged along the last motion at the speed it stopped with.
+        hold.observe(&Twist::new(0.001, 0.0, 0.0), 30 * S); // below REST_SPEED: rest
+        let j = hold.judge(&Twist::default(), 61 * S);
+        assert!(j.held && j.scale == 0.0);
+        assert!((j.twist.vx - stopped).abs() < 1e-12);
+        // Moving again, slowly: the fade goes on from there, without a jump.
+        let creep = Twist::new(0.05, 0.0, 0.0);
+        hold.observe(&creep, 61 * S);
+        assert!((hold.remembered(61 * S) - stopped).abs() < 1e-12);
+        let later = stopped * (-0.5f64).exp();
+        assert!((hold.remembered(62 * S) - later).abs() < 1e-12);
+        assert!((hold.judge(&creep, 62 * S).twist.vx - later).abs() < 1e-12);
+    }
+
+    #[test]
     fn no_memory_is_the_hold_speed_alone_and_a_reload_keeps_the_memory() {
         let mut none = Hold::new(0.1, WHEEL_BASE, 0.0);
         none.observe(&Twist::new(0.5, 0.0, 0.0), 0);
@@ -297,9 +348,11 @@ mod tests {
         }
         let mut old = Hold::new(0.1, WHEEL_BASE, 2.0);
         old.observe(&Twist::new(0.5, 0.0, 0.0), 0);
+        old.observe(&Twist::default(), S);
         let mut new = Hold::new(0.1, WHEEL_BASE, 2.0);
         new.keep_motion_of(&old);
-        assert_eq!(new.remembered(S), old.remembered(S));
+        assert_eq!(new.remembered(9 * S), old.remembered(9 * S));
+        assert_eq!(new.remembered(9 * S), 0.5 * (-0.5f64).exp());
     }
 
     #[test]
