@@ -11,11 +11,16 @@
 //! - **occupied**: our threat was an occupied cell of the evidence map, against an
 //!   unknown point on a current reading's arc (the worst case over the arc).
 //!
+//! Its last columns score the oracle's force as if it were delivered: its most onsets
+//! in one approach, and the runs where that exceeds one. An oracle that pulses is the
+//! closed loop's doing (the hold, the taper, the operator), not the perception's, and
+//! no perception meets the one-onset goal there.
+//!
 //! `cargo run -p hapticd --release --example phantom_causes -- [config.toml]`
 use hapticd::config::{Config, LawKind};
 use hapticd::sim::closed_loop::{ClosedLoop, EPOCH_NS};
 use hapticd::sim::scenario::{BUILTIN_DIR, Scenario};
-use hapticd::sim::score::MARGIN_N;
+use hapticd::sim::score::{MARGIN_N, Scorer};
 use hapticd::sim::world::Surface;
 use std::path::Path;
 
@@ -28,6 +33,10 @@ struct Causes {
     nothing_true: u64,
     occupied: u64,
     arc: u64,
+    /// The oracle's own most onsets in one approach, and its runs with more than one.
+    oracle_onsets: u32,
+    oracle_pulsing: u32,
+    runs: u32,
 }
 
 impl Causes {
@@ -38,6 +47,9 @@ impl Causes {
         self.nothing_true += o.nothing_true;
         self.occupied += o.occupied;
         self.arc += o.arc;
+        self.oracle_onsets = self.oracle_onsets.max(o.oracle_onsets);
+        self.oracle_pulsing += o.oracle_pulsing;
+        self.runs += o.runs;
     }
 
     fn row(&self, name: &str) -> String {
@@ -49,12 +61,15 @@ impl Causes {
             }
         };
         format!(
-            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} |",
+            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {}/{} |",
             pct(self.phantom, self.ticks),
             pct(self.held, self.phantom),
             pct(self.nothing_true, self.phantom),
             pct(self.occupied, self.phantom),
             pct(self.arc, self.phantom),
+            self.oracle_onsets,
+            self.oracle_pulsing,
+            self.runs,
         )
     }
 }
@@ -63,10 +78,12 @@ fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::
     let threshold = config.perception.map.occupied_threshold as f32;
     let mut c = Causes::default();
     let mut run = ClosedLoop::new(scenario, config)?.with_oracle(config);
+    let mut oracle_as_delivered = Scorer::new(1e-3);
     while !run.over() {
         let delivered = f64::from(run.tick().magnitude_n);
         c.ticks += 1;
         let verdict = run.verdict();
+        oracle_as_delivered.tick(verdict.force_n, verdict);
         if delivered <= verdict.force_n + MARGIN_N {
             continue;
         }
@@ -84,6 +101,10 @@ fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::
             c.arc += 1;
         }
     }
+    let oracle = oracle_as_delivered.score();
+    c.oracle_onsets = oracle.max_onsets_per_approach;
+    c.oracle_pulsing = u32::from(oracle.max_onsets_per_approach > 1);
+    c.runs = 1;
     Ok(c)
 }
 
@@ -93,9 +114,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "config.toml".into());
     let base = Config::load(Path::new(&path)).map_err(|e| format!("{path}: {e}"))?;
     println!(
-        "| scenario | phantom % of ticks | held % | nothing true % | occupied cell % | arc point % |"
+        "| scenario | phantom % of ticks | held % | nothing true % | occupied cell % | arc point % | oracle's most onsets/approach | runs whose oracle pulses |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     let mut all = Causes::default();
     for name in Scenario::list_in(Path::new(BUILTIN_DIR)) {
         let mut one = Causes::default();
