@@ -298,13 +298,11 @@ mod tests {
 
     #[test]
     fn the_branch_free_decay_is_plain_or_applied_bit_for_bit() {
-        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut rng = crate::sim::rng::SplitMix64::new(0x2545_f491_4f6c_dd1d);
         for unobserved in [f64::INFINITY, TAU, 20e9, 3e9] {
             let d = Decay::new(TAU, WATCH, unobserved);
             for _ in 0..20_000 {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
+                let x = rng.next_u64();
                 // Evidence up to 20 s before or 1 s after the look, log-odds in [−2, 3].
                 let then = 1_000_000_000 + x % 20_000_000_000;
                 let now = 20_000_000_000 + (x >> 40) % 1_000_000_000;

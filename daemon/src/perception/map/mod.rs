@@ -1630,6 +1630,13 @@ mod tests {
         }
     }
 
+    /// 100,000 values from the workspace's generator, within about ±9,200 and with
+    /// their fractions down to 1e-15, for the rounding helpers' tests.
+    fn random_values(seed: u64) -> impl Iterator<Item = f64> {
+        let mut rng = crate::sim::rng::SplitMix64::new(seed);
+        (0..100_000).map(move |_| (rng.next_u64() as i64 as f64) * 1e-15)
+    }
+
     #[test]
     fn ceil_usize_is_the_ceil_cast() {
         let special = [
@@ -1649,14 +1656,10 @@ mod tests {
             f64::NAN,
             4503599627370495.5,
         ];
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let random = (0..100_000).map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x as i64 as f64) * 1e-15
-        });
-        for v in special.into_iter().chain(random) {
+        for v in special
+            .into_iter()
+            .chain(random_values(0x9e37_79b9_7f4a_7c15))
+        {
             assert_eq!(ceil_usize(v), v.ceil() as usize, "{v}");
         }
     }
@@ -1682,14 +1685,10 @@ mod tests {
             f64::NEG_INFINITY,
             f64::NAN,
         ];
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let random = (0..100_000).map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x as i64 as f64) * 1e-15
-        });
-        for v in special.into_iter().chain(random) {
+        for v in special
+            .into_iter()
+            .chain(random_values(0x2545_f491_4f6c_dd1d))
+        {
             assert_eq!(floor_i32(v), v.floor() as i32, "{v}");
         }
     }
