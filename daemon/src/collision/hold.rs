@@ -37,6 +37,16 @@
 //! speed alone, an obstacle 0.4–0.5 m ahead stood on a ramp of 60 N/m, and a few
 //! centimetres of the map's cells were newtons against the oracle).
 //!
+//! Nor does it fade while a threat is within the horizon ([`Hold::engage`], told by
+//! whoever judges the path, the perception and the oracle alike). A memory that fades
+//! on a clock still let go of a wall a metre ahead of an operator who crawled towards
+//! it: at 0.3 m/s faded for 1.5 s, the wall's time to collision passed the horizon
+//! again, the force vanished, the operator sped up, and it came back (the oracle
+//! itself still had more than one onset in an approach in 36 of the course's 176
+//! runs, up to 8). Held while the threat lasts, the memory gives one onset per
+//! approach; turning or backing away, or the threat going, releases it, and it
+//! fades on from there.
+//!
 //! The exact model's path depends on the twist's direction only, and its times scale
 //! with its speed, so judging at another speed is exact. The thesis model's collision
 //! area does not scale that way; it is kept as the spec gives it and is never held.
@@ -63,6 +73,9 @@ pub struct Hold {
     /// The platform stands (below [`REST_SPEED`]): the remembered speed is held as it
     /// was when it stopped.
     resting: bool,
+    /// The last judgement found a threat within the horizon ([`Hold::engage`]): the
+    /// remembered speed is held while it lasts.
+    engaged: bool,
 }
 
 /// The twist a path is judged under, and how its times map to the real twist's.
@@ -89,7 +102,35 @@ impl Hold {
             memory_ns: non_negative(memory_s) * 1e9,
             peak: (0.0, 0),
             resting: false,
+            engaged: false,
         }
+    }
+
+    /// The remembered speed does not fade: the platform stands, or a threat holds it.
+    fn frozen(&self) -> bool {
+        self.resting || self.engaged
+    }
+
+    /// Changes the flags by `change` at `now_ns`, keeping the remembered speed
+    /// continuous: when it stops fading it keeps its value then, and when it starts
+    /// again it fades on from that value.
+    fn refreeze(&mut self, now_ns: u64, change: impl FnOnce(&mut Self)) {
+        let (before, remembered) = (self.frozen(), self.remembered(now_ns));
+        change(self);
+        if self.frozen() != before {
+            self.peak = (remembered, now_ns);
+        }
+    }
+
+    /// Tells the hold whether the judgement at `now_ns` found a threat within the
+    /// horizon (presence above 0). While one does, the remembered speed is held, as at
+    /// rest: an operator who eases off for an obstacle ahead goes on feeling it at the
+    /// law's force for its distance, however slowly the platform closes in, rather
+    /// than until the memory has faded enough for the obstacle to drop out of the
+    /// horizon. Turning or backing away, or the obstacle going, ends it, and the
+    /// memory fades on from there.
+    pub fn engage(&mut self, engaged: bool, now_ns: u64) {
+        self.refreeze(now_ns, |h| h.engaged = engaged);
     }
 
     /// The remembered speed at `now_ns`: the last speed that was at least the memory
@@ -99,7 +140,7 @@ impl Hold {
         if self.memory_ns <= 0.0 {
             return 0.0;
         }
-        if self.resting {
+        if self.frozen() {
             return self.peak.0;
         }
         let age = now_ns.saturating_sub(self.peak.1) as f64;
@@ -118,6 +159,7 @@ impl Hold {
         self.last_motion = other.last_motion;
         self.peak = other.peak;
         self.resting = other.resting;
+        self.engaged = other.engaged;
     }
 
     /// Takes a new twist, in force from `now_ns`: remembers its direction when it
@@ -132,18 +174,11 @@ impl Hold {
         if s >= REST_SPEED {
             self.last_motion = Some(scaled(twist, 1.0 / s));
         }
-        let remembered = self.remembered(now_ns);
-        if s >= remembered {
+        if s >= self.remembered(now_ns) {
             self.peak = (s, now_ns);
             self.resting = false;
-        } else if s < REST_SPEED {
-            if !self.resting {
-                self.peak = (remembered, now_ns);
-                self.resting = true;
-            }
-        } else if self.resting {
-            self.peak = (remembered, now_ns);
-            self.resting = false;
+        } else {
+            self.refreeze(now_ns, |h| h.resting = s < REST_SPEED);
         }
     }
 
@@ -328,6 +363,43 @@ mod tests {
         let later = stopped * (-0.5f64).exp();
         assert!((hold.remembered(62 * S) - later).abs() < 1e-12);
         assert!((hold.judge(&creep, 62 * S).twist.vx - later).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_engaged_hold_keeps_its_memory_and_fades_on_from_it_once_released() {
+        let mut hold = Hold::new(0.1, WHEEL_BASE, 2.0);
+        hold.observe(&Twist::new(0.4, 0.0, 0.0), 0);
+        let creep = Twist::new(0.05, 0.0, 0.0);
+        hold.observe(&creep, S);
+        let engaged_at = 0.4 * (-0.5f64).exp();
+        hold.engage(true, S);
+        // Closing in slowly for a minute: judged at the speed it had when the threat
+        // came within the horizon, in the current direction.
+        for t in [2 * S, 30 * S, 61 * S] {
+            hold.observe(&creep, t);
+            assert!((hold.remembered(t) - engaged_at).abs() < 1e-12);
+            let j = hold.judge(&creep, t);
+            assert!(j.held && (j.twist.vx - engaged_at).abs() < 1e-12);
+        }
+        // Telling it again changes nothing; standing while engaged keeps it too.
+        hold.engage(true, 62 * S);
+        hold.observe(&Twist::default(), 63 * S);
+        assert!((hold.remembered(64 * S) - engaged_at).abs() < 1e-12);
+        // Released while moving: the fade goes on from there, without a jump.
+        hold.observe(&creep, 64 * S);
+        hold.engage(false, 64 * S);
+        assert!((hold.remembered(64 * S) - engaged_at).abs() < 1e-12);
+        let later = engaged_at * (-0.5f64).exp();
+        assert!((hold.remembered(65 * S) - later).abs() < 1e-12);
+        // A faster twist while engaged is remembered afresh, and held.
+        hold.engage(true, 65 * S);
+        hold.observe(&Twist::new(0.6, 0.0, 0.0), 66 * S);
+        hold.observe(&creep, 67 * S);
+        assert!((hold.remembered(90 * S) - 0.6).abs() < 1e-12);
+        // A reload keeps the engagement with the memory.
+        let mut new = Hold::new(0.1, WHEEL_BASE, 2.0);
+        new.keep_motion_of(&hold);
+        assert_eq!(new.remembered(99 * S), hold.remembered(99 * S));
     }
 
     #[test]

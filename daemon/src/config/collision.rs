@@ -93,9 +93,10 @@ pub struct CollisionConfig {
     pub hold_distance: f64,
     /// Time constant of the hold's speed memory (s; 0: none): a platform that slows
     /// down is judged at no less than the last speed it reached, faded by
-    /// `exp(−age / speed_memory)` over the time it moves (one that stands keeps the
-    /// speed it stopped with), so an operator who eases off in answer to a force keeps
-    /// feeling it instead of a pulse train (`collision/hold.rs`).
+    /// `exp(−age / speed_memory)` over the time it moves with no threat within the
+    /// horizon (one that stands, or has a threat within the horizon, keeps that speed),
+    /// so an operator who eases off in answer to a force keeps feeling it instead of a
+    /// pulse train (`collision/hold.rs`).
     pub speed_memory: f64,
     /// The last part of the horizon over which a threat's presence rises from 0 to 1
     /// (s of time to collision under the judged twist; 0: it steps), so the force does

@@ -189,6 +189,14 @@ impl Perception {
     /// `collision.predict_with` asks for; with `"both"`, the obstacles are those of the
     /// path whose threat counts.
     pub fn evaluate(&mut self, now_ns: u64) -> Option<Threat> {
+        let threat = self.judge_paths(now_ns);
+        self.hold
+            .engage(threat.is_some_and(|t| t.presence > 0.0), now_ns);
+        threat
+    }
+
+    /// [`Self::evaluate`], before the hold is told what it found.
+    fn judge_paths(&mut self, now_ns: u64) -> Option<Threat> {
         let measured = self.odometry.twist();
         let intent = self.fresh_intent(now_ns);
         match (self.predict_with, intent) {

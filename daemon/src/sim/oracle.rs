@@ -110,6 +110,8 @@ impl Oracle {
             t.presence = presence(t.ttc_s, self.horizon_s, self.taper_s);
             t.with_real_time(&judged)
         });
+        self.hold
+            .engage(threat.is_some_and(|t| t.presence > 0.0), now_ns);
         Verdict {
             threat,
             force_n: oracle_force(&self.law, self.f_max, threat.as_ref()),
@@ -610,6 +612,36 @@ mod tests {
         // faded for 0.1 s), and only the damping falls with the real approach speed.
         let (fast, eased) = easing_off(Config::default().collision.speed_memory);
         assert!(eased > 0.8 * fast, "{fast} {eased}");
+    }
+
+    #[test]
+    fn an_operator_who_crawls_towards_a_wall_feels_it_all_the_way_in() {
+        // At 0.3 m/s the wall 1.3 m ahead is within the horizon; then the operator
+        // creeps on at 0.05 m/s for 10 s. The remembered speed alone would fade below
+        // what keeps the wall within the horizon in about 1.5 s, and the force would
+        // vanish with the wall still ahead. While the wall is in the path the memory
+        // is held, so the force never lets go and grows as the platform closes in.
+        let world = World::new(vec![Shape::segment(
+            Point2::new(1.3, -3.0),
+            Point2::new(1.3, 3.0),
+        )]);
+        let mut oracle = Oracle::new(&Config::default());
+        let at = |x: f64| Isometry2::translation(x, 0.0);
+        let first = oracle.judge(&world, &at(0.0), &Twist::new(0.3, 0.0, 0.0), 0);
+        assert!(first.force_n > 3.0, "{first:?}");
+        let crawl = Twist::new(0.05, 0.0, 0.0);
+        let mut forces = Vec::new();
+        for ms in 1..=10_000u64 {
+            let x = 0.05 * ms as f64 / 1e3;
+            forces.push(oracle.judge(&world, &at(x), &crawl, ms * 1_000_000).force_n);
+        }
+        let least = forces.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(
+            least > 0.5 * first.force_n,
+            "{least} against {}",
+            first.force_n
+        );
+        assert!(forces[forces.len() - 1] > forces[0], "{forces:?}");
     }
 
     #[test]
