@@ -70,6 +70,18 @@ pub struct MapConfig {
     /// Span of firmware time over which the clock mapping takes one minimum of the
     /// frames' delays (s); the drift is fitted through the last few of them.
     pub clock_window: f64,
+    /// How far a sensor must travel with its range unchanged for its echo to count as
+    /// a surface it slides along, a wall beside the path heard at the cone's edge
+    /// (m; 0: off). The points of such an echo's arc that the sensor was farther from
+    /// then than its range take no occupied evidence and are not judged as unknown
+    /// points of the arc (`perception/map/slide.rs`).
+    pub slide_distance: f64,
+    /// How far the range may wander and still count as unchanged, and how much
+    /// farther than the old range a point must have been (m).
+    pub slide_tolerance: f64,
+    /// How far back a sensor's readings count for it (s; at most the 32 readings kept
+    /// per sensor, 3.2 s at the firmware's default two groups).
+    pub slide_window: f64,
 }
 
 impl Default for MapConfig {
@@ -91,6 +103,9 @@ impl Default for MapConfig {
             reliable_range: 4.0,
             range_half_weight: 4.0,
             clock_window: 2.0,
+            slide_distance: 0.3,
+            slide_tolerance: 0.05,
+            slide_window: 2.0,
         }
     }
 }
@@ -163,6 +178,17 @@ impl MapConfig {
         v.positive(format!("{key}.reliable_range"), self.reliable_range);
         v.positive(format!("{key}.range_half_weight"), self.range_half_weight);
         v.positive(format!("{key}.clock_window"), self.clock_window);
+        v.within(
+            format!("{key}.slide_distance"),
+            self.slide_distance,
+            0.0..=5.0,
+        );
+        v.within(
+            format!("{key}.slide_tolerance"),
+            self.slide_tolerance,
+            0.0..=1.0,
+        );
+        v.within(format!("{key}.slide_window"), self.slide_window, 0.0..=10.0);
     }
 }
 
@@ -191,6 +217,9 @@ mod tests {
             occupied_threshold: 4.0,
             free_threshold: -3.0,
             decay: f64::NAN,
+            slide_distance: -0.1,
+            slide_tolerance: f64::INFINITY,
+            slide_window: f64::NAN,
             ..MapConfig::default()
         };
         assert_eq!(
@@ -201,6 +230,9 @@ mod tests {
                 "perception.map.occupied_threshold",
                 "perception.map.free_threshold",
                 "perception.map.decay",
+                "perception.map.slide_distance",
+                "perception.map.slide_tolerance",
+                "perception.map.slide_window",
             ]
         );
         let forgetful = MapConfig {

@@ -34,6 +34,12 @@
 //! ghost of a person who has gone fades, and a chair leg carried into the gap before
 //! the front corners stays.
 //!
+//! An echo whose range has not changed while its sensor travelled `slide_distance`
+//! slides along with the platform: a rough wall beside the path, heard at the edge of
+//! a front sensor's cone. The points of its arc that the sensor was farther from, at
+//! the oldest of those readings, than that range did not give the echo; they take
+//! none of its occupied evidence and are not judged as unknown arc points ([`slide`]).
+//!
 //! An echo whose whole arc the map holds free contradicts it: something has moved in
 //! (someone stepped in front, or a thin post first heard near an axis), and it is
 //! somewhere on the arc. The band's free cells are then taken back to unknown before
@@ -87,6 +93,7 @@
 mod arcs;
 pub mod clock;
 mod decay;
+mod slide;
 
 use super::reading::Reading;
 use super::threat::{Obstacle, ObstacleSet, Threat, outranks};
@@ -245,6 +252,7 @@ struct Params {
     min_range: f64,
     stale_after_ns: u64,
     rank: RankBy,
+    slide: slide::Settings,
 }
 
 impl Params {
@@ -277,6 +285,13 @@ impl Params {
             min_range: s.min_range,
             stale_after_ns: crate::time::secs_to_ns(config.perception.stale_after),
             rank: config.collision.rank,
+            slide: slide::Settings {
+                distance: m.slide_distance,
+                tolerance: m.slide_tolerance,
+                window_ns: crate::time::secs_to_ns(m.slide_window),
+                cos_half_angle: s.half_angle_d_deg.to_radians().cos(),
+                min_range: s.min_range,
+            },
         }
     }
 }
@@ -634,6 +649,9 @@ pub struct EvidenceMap {
     /// band; it grows only for an arc beyond the tables).
     ring: Vec<RingCell>,
     latest: [Option<Placed>; MAX_SENSORS_IN_RING],
+    /// Each sensor's recent readings, for the echoes that slide along ([`slide`]);
+    /// allocated once.
+    tracks: Box<[slide::Track; MAX_SENSORS_IN_RING]>,
     newest_ns: u64,
     /// The platform's cell at the last reading: the window's centre.
     centre: (i32, i32),
@@ -661,6 +679,7 @@ impl EvidenceMap {
             spare_arc: Vec::new(),
             ring: Vec::with_capacity(ring_capacity(&params)),
             latest: [None; MAX_SENSORS_IN_RING],
+            tracks: Box::new([slide::Track::default(); MAX_SENSORS_IN_RING]),
             newest_ns: 0,
             centre: (0, 0),
         }
@@ -803,6 +822,14 @@ impl EvidenceMap {
             pose: *pose,
         });
         self.newest_ns = self.newest_ns.max(stamp_ns);
+        let sliding = self.tracks[slot].take(
+            slide::Past {
+                range_m: r,
+                stamp_ns,
+                pose: *pose,
+            },
+            &p.slide,
+        );
         self.tag = (self.tag + 1) & TAG_MASK;
         if self.tag == 0 {
             for c in &mut self.cells {
@@ -863,13 +890,9 @@ impl EvidenceMap {
         // arithmetic. The band's rings are all found before any is updated: the
         // conflict resolution's peak is the band as seen before this reading.
         // The slot and key of a swept point's cell at radius `rho`, if the window has it.
-        let cell_at = |rho: f64, point: &SweepPoint| {
-            grid.cell(
-                pose * Point2::new(rho * point.dir.0, rho * point.dir.1),
-                &rows,
-                &columns,
-            )
-        };
+        let at =
+            |rho: f64, point: &SweepPoint| pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
+        let cell_at = |rho: f64, point: &SweepPoint| grid.cell(at(rho, point), &rows, &columns);
         let mut ring = std::mem::take(&mut self.ring);
         ring.clear();
         let resolve = p.conflict != Conflict::Off;
@@ -879,9 +902,15 @@ impl EvidenceMap {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
             let n = arc_points(ae, rho, step);
             for point in echo_arcs.sweep_or(n, evidence_of(&p), &mut spare) {
-                let Some((slot, key)) = cell_at(rho, point) else {
+                let q = at(rho, point);
+                let Some((slot, key)) = grid.cell(q, &rows, &columns) else {
                     continue;
                 };
+                // Not where an echo that slides along came from ([`slide`]): no part
+                // of its peak, nor of its evidence.
+                if sliding.is_some_and(|k| k.slid_past(q, &p.slide)) {
+                    continue;
+                }
                 if resolve {
                     let c = &self.cells[slot];
                     let mut l = if c.key == key { c.decayed(look) } else { 0.0 };
@@ -1106,6 +1135,7 @@ impl EvidenceMap {
             }
             let a = p.echo_half_angle;
             let n = arc_points(a, pl.range_m, r / 2.0);
+            let sliding = self.tracks[i].reference();
             // The ends have no weight in the model (γ = 0): they are not part of the
             // echo's arc, here as in the moved-in test. Off the axis the arc curls
             // towards the sensor, and its very ends reach into the stripes between the
@@ -1114,7 +1144,10 @@ impl EvidenceMap {
                 let (s, c) = self.echo_arcs.direct(n, k);
                 let q = pl.pose * Point2::new(pl.range_m * c, pl.range_m * s);
                 let l = self.log_odds_in(&window, q, look);
-                if l <= p.free_threshold || l >= p.occupied_threshold {
+                if l <= p.free_threshold
+                    || l >= p.occupied_threshold
+                    || sliding.is_some_and(|k| k.slid_past(q, &p.slide))
+                {
                     continue;
                 }
                 consider(q, i as u8 + 1);
@@ -1313,6 +1346,38 @@ mod tests {
         // occupied, a phantom in front of the sensor.
         let (axis, _) = run(0.0);
         assert!(axis >= occupied, "{axis}");
+    }
+
+    #[test]
+    fn an_echo_that_slides_along_does_not_raise_its_arc_ahead() {
+        // Sensor 7's pose in the 1.4 m corridor, driving along the left wall at
+        // 0.5 m/s: the rough wall scatters back from the edge of pattern D's cone, so
+        // the range stays 0.457 m every 100 ms while the arc's middle, ahead of the
+        // platform, moves on with it.
+        let occupied = Config::default().perception.map.occupied_threshold as f32;
+        let run = |slide_distance: f64| {
+            let mut config = Config::default();
+            config.perception.map.slide_distance = slide_distance;
+            let mut m = EvidenceMap::new(&config);
+            let mut t = 0;
+            let mut x = 0.0;
+            for _ in 0..20 {
+                let pose = Isometry2::new(nalgebra::Vector2::new(x, 0.28), 30f64.to_radians());
+                m.insert(7, 0.457, t, &pose, Point2::new(x, 0.0));
+                t += 100 * MS;
+                x += 0.05;
+            }
+            let last = Isometry2::new(nalgebra::Vector2::new(x - 0.05, 0.28), 30f64.to_radians());
+            // The arc's point on the axis, 0.4 m ahead of the platform, in its path.
+            m.log_odds(last * Point2::new(0.46, 0.0), t)
+        };
+        // Without the rule each reading raises the arc a little further on, ahead.
+        let axis = run(0.0);
+        assert!(axis >= occupied, "{axis}");
+        // With it, once the sensor has travelled 0.3 m with the range unchanged, the
+        // arc beyond the old range is not the echo's source: not raised.
+        let axis = run(Config::default().perception.map.slide_distance);
+        assert!(axis < occupied, "{axis}");
     }
 
     #[test]
