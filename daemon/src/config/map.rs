@@ -74,7 +74,10 @@ pub struct MapConfig {
     /// a surface it slides along, a wall beside the path heard at the cone's edge
     /// (m; 0: off). The points of such an echo's arc that the sensor was farther from
     /// then than its range take no occupied evidence and are not judged as unknown
-    /// points of the arc (`perception/map/slide.rs`).
+    /// points of the arc (`perception/map/slide.rs`). Off by default: a wall fed at a
+    /// constant range while the twist says the platform moves (`hapticd feed --wall`
+    /// beside a moving base) reads exactly like it, and would not be felt after
+    /// `slide_distance` of travel.
     pub slide_distance: f64,
     /// How far the range may wander and still count as unchanged, and how much
     /// farther than the old range a point must have been (m).
@@ -103,7 +106,7 @@ impl Default for MapConfig {
             reliable_range: 4.0,
             range_half_weight: 4.0,
             clock_window: 2.0,
-            slide_distance: 0.3,
+            slide_distance: 0.0,
             slide_tolerance: 0.05,
             slide_window: 2.0,
         }

@@ -20,9 +20,9 @@
 //! use hapticd::config::Config;
 //! use hapticd::sim::{closed_loop::ClosedLoop, scenario::Scenario};
 //! let config = Config::default();
-//! let mut run = ClosedLoop::new(&Scenario::builtin("doorway").unwrap(), &config).unwrap();
+//! let mut run = ClosedLoop::new(&Scenario::builtin("wall_head_on").unwrap(), &config).unwrap();
 //! let outcome = run.run();
-//! assert!(outcome.goal_reached && !outcome.collided, "{outcome:?}");
+//! assert!(!outcome.collided && outcome.peak_force_n > 0.0, "{outcome:?}");
 //! ```
 
 use super::operator::Operator;

@@ -1376,7 +1376,7 @@ mod tests {
         assert!(axis >= occupied, "{axis}");
         // With it, once the sensor has travelled 0.3 m with the range unchanged, the
         // arc beyond the old range is not the echo's source: not raised.
-        let axis = run(Config::default().perception.map.slide_distance);
+        let axis = run(0.3);
         assert!(axis < occupied, "{axis}");
     }
 

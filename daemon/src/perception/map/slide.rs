@@ -38,6 +38,15 @@
 //!   before; so is one at the sonar's minimum range, which reads the same however near
 //!   the obstacle is (a wall the platform creeps along in contact).
 
+//!
+//! **Off by default** (`slide_distance = 0`). An obstacle that keeps its distance ahead
+//! while the platform moves reads exactly like a surface slid along: a person walking
+//! in front at the platform's speed, and the synthetic wall of `hapticd feed --wall`
+//! (and of the end-to-end tests) beside a base that reports motion. Under the rule such
+//! a wall is not felt once the platform has travelled `slide_distance`, until its range
+//! shrinks. Range histories alone cannot tell the two apart; the README gives what the
+//! rule does on the course with `slide_distance = 0.3`.
+
 use nalgebra::{Isometry2, Point2, Vector2};
 
 /// Readings kept per sensor. With the firmware's default two groups a sensor reads
