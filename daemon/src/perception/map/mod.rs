@@ -210,7 +210,8 @@ impl Window {
     }
 }
 
-/// The latest reading of one sensor, as the map placed it.
+/// A reading of one sensor, as the map placed it (the latest per sensor, and the
+/// recent ones [`slide`] keeps).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Placed {
     range_m: f64,
@@ -816,20 +817,14 @@ impl EvidenceMap {
             // the rounding of the steps down to it.)
             (r - 1e-6, r + p.band)
         };
-        self.latest[slot] = Some(Placed {
+        let placed = Placed {
             range_m: r,
             stamp_ns,
             pose: *pose,
-        });
+        };
+        self.latest[slot] = Some(placed);
         self.newest_ns = self.newest_ns.max(stamp_ns);
-        let sliding = self.tracks[slot].take(
-            slide::Past {
-                range_m: r,
-                stamp_ns,
-                pose: *pose,
-            },
-            &p.slide,
-        );
+        let sliding = self.tracks[slot].take(placed, &p.slide);
         self.tag = (self.tag + 1) & TAG_MASK;
         if self.tag == 0 {
             for c in &mut self.cells {

@@ -37,7 +37,6 @@
 //!   while the platform stands or has moved less than `slide_distance` is judged as
 //!   before; so is one at the sonar's minimum range, which reads the same however near
 //!   the obstacle is (a wall the platform creeps along in contact).
-
 //!
 //! **Off by default** (`slide_distance = 0`). An obstacle that keeps its distance ahead
 //! while the platform moves reads exactly like a surface slid along: a person walking
@@ -47,7 +46,8 @@
 //! shrinks. Range histories alone cannot tell the two apart; the README gives what the
 //! rule does on the course with `slide_distance = 0.3`.
 
-use nalgebra::{Isometry2, Point2, Vector2};
+use super::Placed;
+use nalgebra::{Point2, Vector2};
 
 /// Readings kept per sensor. With the firmware's default two groups a sensor reads
 /// every ~100 ms, so these cover 3.2 s, more than `slide_window`'s default.
@@ -70,18 +70,7 @@ pub struct Settings {
     pub min_range: f64,
 }
 
-/// One reading as the rule remembers it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Past {
-    /// The range (m, at least the sonar's minimum).
-    pub range_m: f64,
-    /// The echo's time (ns).
-    pub stamp_ns: u64,
-    /// The sensor's pose in the odometry frame at the echo.
-    pub pose: Isometry2<f64>,
-}
-
-impl Past {
+impl Placed {
     /// Whether the echo of a reading whose reference this is cannot have come from `q`
     /// (odometry frame): `q` lay in this reading's echo cone, farther than its range by
     /// more than the tolerance.
@@ -96,10 +85,10 @@ impl Past {
 /// One sensor's recent readings, and the reference its latest is judged against.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Track {
-    past: [Option<Past>; HISTORY],
+    past: [Option<Placed>; HISTORY],
     /// The slot the next reading goes to.
     next: usize,
-    reference: Option<Past>,
+    reference: Option<Placed>,
 }
 
 impl Default for Track {
@@ -117,8 +106,8 @@ impl Track {
     /// reading at least `distance` from it, if every reading since (that one included)
     /// lies within the window and within the tolerance of the new range. Then the
     /// echo slides along with the platform, and the points of its arc that
-    /// [`Past::slid_past`] names are not its source. None when the rule is off.
-    pub fn take(&mut self, now: Past, s: &Settings) -> Option<Past> {
+    /// [`Placed::slid_past`] names are not its source. None when the rule is off.
+    pub fn take(&mut self, now: Placed, s: &Settings) -> Option<Placed> {
         self.reference = self.find(&now, s);
         self.past[self.next] = Some(now);
         self.next = (self.next + 1) % HISTORY;
@@ -126,11 +115,11 @@ impl Track {
     }
 
     /// The reference of the latest reading ([`Track::take`]).
-    pub fn reference(&self) -> Option<Past> {
+    pub fn reference(&self) -> Option<Placed> {
         self.reference
     }
 
-    fn find(&self, now: &Past, s: &Settings) -> Option<Past> {
+    fn find(&self, now: &Placed, s: &Settings) -> Option<Placed> {
         if s.distance.is_nan() || s.distance <= 0.0 || now.range_m <= s.min_range {
             return None;
         }
@@ -153,6 +142,7 @@ impl Track {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Isometry2;
 
     const MS: u64 = 1_000_000;
 
@@ -167,8 +157,8 @@ mod tests {
     }
 
     /// A sensor facing +x at `x`, reading `range_m` at `t_ms`.
-    fn at(x: f64, range_m: f64, t_ms: u64) -> Past {
-        Past {
+    fn at(x: f64, range_m: f64, t_ms: u64) -> Placed {
+        Placed {
             range_m,
             stamp_ns: t_ms * MS,
             pose: Isometry2::translation(x, 0.0),
@@ -179,7 +169,7 @@ mod tests {
     fn a_range_that_stays_while_the_sensor_travels_slides() {
         let s = settings();
         let mut track = Track::default();
-        // 1/16 m every 100 ms, the range steady within 2 cm: a wall slid along.
+        // 1/16 m every 100 ms, the range 1 m ± 2 cm: a wall slid along.
         let mut reference = None;
         for i in 0..10u64 {
             let r = 1.0 + if i % 2 == 0 { 0.02 } else { -0.02 };
@@ -187,7 +177,8 @@ mod tests {
             // Until the sensor has travelled 0.3 m there is nothing to judge against.
             assert_eq!(reference.is_some(), i >= 5, "{i}");
         }
-        // The reference is the newest reading at least 0.3 m back: 5/16 m.
+        // The reference is the newest reading at least 0.3 m back: at 0.25 m, 5/16 m
+        // behind the sensor at 9/16 m.
         let k = reference.unwrap();
         assert_eq!(k.pose.translation.x, 0.25);
         assert_eq!(track.reference(), Some(k));
