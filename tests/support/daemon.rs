@@ -344,17 +344,16 @@ pub struct Listener {
 }
 
 impl Listener {
-    /// The next sample (not an event line) within `within`.
+    /// The next sample (not an event line) within `within`, or `None` once the
+    /// listener's output ended or `within` passed. A pause in its output (the
+    /// listener still opening the services, a loaded machine) is waited out, and a
+    /// line that is not a sample is read past.
     pub fn sample(&self, within: Duration) -> Option<serde_json::Value> {
-        let until = Instant::now() + within;
-        while Instant::now() < until {
-            let line = self.lines.next(Duration::from_millis(100))?;
-            let v: serde_json::Value = serde_json::from_str(&line).ok()?;
-            if v.get("seq").is_some() && v.get("event").is_none() {
-                return Some(v);
-            }
-        }
-        None
+        let line = self
+            .lines
+            .inner
+            .wait_for(within, |l| as_sample(l).is_some())?;
+        as_sample(&line)
     }
 
     /// Reads samples until one satisfies `pred`; returns every sample read.
@@ -392,6 +391,12 @@ impl Drop for Listener {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// `line` as a listener sample: a JSON object with a `seq` that is not an event.
+fn as_sample(line: &str) -> Option<serde_json::Value> {
+    let v: serde_json::Value = serde_json::from_str(line).ok()?;
+    (v.get("seq").is_some() && v.get("event").is_none()).then_some(v)
 }
 
 /// The wall the usual rig's frames show ahead (m).
