@@ -119,7 +119,7 @@ fn feedback_slows_the_platform_before_the_wall() {
 }
 
 #[test]
-fn the_doorway_is_passed_with_the_default_model_but_under_the_linear_law() {
+fn the_doorway_is_passed_with_the_default_model() {
     for law in [
         LawKind::Linear,
         LawKind::Exponential,
@@ -132,11 +132,11 @@ fn the_doorway_is_passed_with_the_default_model_but_under_the_linear_law() {
             .unwrap()
             .run();
         assert!(!o.collided && o.min_clearance_m > 0.15, "{law:?}: {o:?}");
-        // The map holds a phantom across the opening, from the jambs' echoes at the
-        // range of the opening's cells (README: the course); the linear law's spring
-        // stops the platform about a metre before it, and the hold keeps it pushing
-        // back there. The other laws pass.
-        assert_eq!(o.goal_reached, law != LawKind::Linear, "{law:?}: {o:?}");
+        // The map still holds a phantom of the jambs' echoes across the opening for a
+        // while (README: the course), and the linear law's spring slows the platform
+        // before it: it gets through at 2.36 × its free time. It stopped there for
+        // good before echoes explained by a wall (`perception.map.wall_tolerance`).
+        assert!(o.goal_reached, "{law:?}: {o:?}");
     }
 }
 

@@ -85,6 +85,12 @@ pub struct MapConfig {
     /// How far back a sensor's readings count for it (s; at most the 32 readings kept
     /// per sensor, 3.2 s at the firmware's default two groups).
     pub slide_window: f64,
+    /// How far two readings' walls may differ and still be one wall, and how far from
+    /// it a point of an arc that it explains may lie and still be the echo's source
+    /// (m; 0: off). A reading whose echo another sensor's names the same wall along
+    /// one of the platform's axes came from that wall: the rest of its arc takes no
+    /// occupied evidence and is not judged as unknown points (`perception/map/walls.rs`).
+    pub wall_tolerance: f64,
 }
 
 impl Default for MapConfig {
@@ -109,6 +115,7 @@ impl Default for MapConfig {
             slide_distance: 0.0,
             slide_tolerance: 0.05,
             slide_window: 2.0,
+            wall_tolerance: 0.05,
         }
     }
 }
@@ -192,6 +199,11 @@ impl MapConfig {
             0.0..=1.0,
         );
         v.within(format!("{key}.slide_window"), self.slide_window, 0.0..=10.0);
+        v.within(
+            format!("{key}.wall_tolerance"),
+            self.wall_tolerance,
+            0.0..=1.0,
+        );
     }
 }
 

@@ -136,13 +136,14 @@ impl Perception {
                 continue;
             };
             let echo_ns = (trigger_ns + u64::from(width) * 500).min(arrival_ns);
-            let pose = self.odometry.pose_back_at(echo_ns) * sensor.pose;
+            let then = self.odometry.pose_back_at(echo_ns);
             self.map.insert(
                 sensor.id,
                 pulse_us_to_range_m(width),
                 echo_ns,
-                &pose,
+                &(then * sensor.pose),
                 platform,
+                then.rotation.angle(),
             );
         }
     }

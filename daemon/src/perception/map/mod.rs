@@ -40,6 +40,15 @@
 //! the oldest of those readings, than that range did not give the echo; they take
 //! none of its occupied evidence and are not judged as unknown arc points ([`slide`]).
 //!
+//! An echo that a wall explains came from that wall: a straight surface along one of
+//! the platform's axes, through the point at the echo's range along the direction of
+//! its cone most nearly facing it (the foot of the perpendicular, or the cone's edge,
+//! where a rough wall beside the path scatters a front sensor's ping back), which
+//! another sensor's recent reading names too, within `wall_tolerance`. The points of
+//! its arc farther from that wall than the tolerance take none of its occupied
+//! evidence and are not judged as unknown arc points ([`walls`]): in a corridor, the
+//! front sensors' arcs no longer cross the path ahead, standing or driving.
+//!
 //! An echo whose whole arc the map holds free contradicts it: something has moved in
 //! (someone stepped in front, or a thin post first heard near an axis), and it is
 //! somewhere on the arc. The band's free cells are then taken back to unknown before
@@ -94,6 +103,7 @@ mod arcs;
 pub mod clock;
 mod decay;
 mod slide;
+mod walls;
 
 use super::reading::Reading;
 use super::threat::{Obstacle, ObstacleSet, Threat, outranks};
@@ -254,6 +264,7 @@ struct Params {
     stale_after_ns: u64,
     rank: RankBy,
     slide: slide::Settings,
+    walls: walls::Settings,
 }
 
 impl Params {
@@ -292,6 +303,13 @@ impl Params {
                 window_ns: crate::time::secs_to_ns(m.slide_window),
                 cos_half_angle: s.half_angle_d_deg.to_radians().cos(),
                 min_range: s.min_range,
+            },
+            walls: walls::Settings {
+                tolerance: m.wall_tolerance,
+                half_angle: s.half_angle_d_deg.to_radians(),
+                window_ns: crate::time::secs_to_ns(config.perception.stale_after),
+                min_range: s.min_range,
+                reliable_range: m.reliable_range.min(s.max_range),
             },
         }
     }
@@ -653,6 +671,8 @@ pub struct EvidenceMap {
     /// Each sensor's recent readings, for the echoes that slide along ([`slide`]);
     /// allocated once.
     tracks: Box<[slide::Track; MAX_SENSORS_IN_RING]>,
+    /// The wall that explains each sensor's latest reading, if one does ([`walls`]).
+    walls: [Option<walls::Wall>; MAX_SENSORS_IN_RING],
     newest_ns: u64,
     /// The platform's cell at the last reading: the window's centre.
     centre: (i32, i32),
@@ -681,6 +701,7 @@ impl EvidenceMap {
             ring: Vec::with_capacity(ring_capacity(&params)),
             latest: [None; MAX_SENSORS_IN_RING],
             tracks: Box::new([slide::Track::default(); MAX_SENSORS_IN_RING]),
+            walls: [None; MAX_SENSORS_IN_RING],
             newest_ns: 0,
             centre: (0, 0),
         }
@@ -787,8 +808,9 @@ impl EvidenceMap {
     }
 
     /// Takes one reading of `sensor`: range `range_m`, echo at `stamp_ns`, the sensor
-    /// at `pose` (odometry frame) then; the window is centred on `platform` (odometry
-    /// frame). A non-finite range is no evidence.
+    /// at `pose` (odometry frame) then and the platform heading `heading` (rad, the
+    /// axes of the walls that may explain it, [`walls`]); the window is centred on
+    /// `platform` (odometry frame). A non-finite range is no evidence.
     pub fn insert(
         &mut self,
         sensor: u8,
@@ -796,6 +818,7 @@ impl EvidenceMap {
         stamp_ns: u64,
         pose: &Isometry2<f64>,
         platform: Point2<f64>,
+        heading: f64,
     ) {
         let Some(slot) = usize::from(sensor)
             .checked_sub(1)
@@ -825,6 +848,8 @@ impl EvidenceMap {
         self.latest[slot] = Some(placed);
         self.newest_ns = self.newest_ns.max(stamp_ns);
         let sliding = self.tracks[slot].take(placed, &p.slide);
+        let wall = walls::explain(slot, &placed, heading, &self.latest, &p.walls);
+        self.walls[slot] = wall;
         self.tag = (self.tag + 1) & TAG_MASK;
         if self.tag == 0 {
             for c in &mut self.cells {
@@ -903,7 +928,9 @@ impl EvidenceMap {
                 };
                 // Not where an echo that slides along came from ([`slide`]): no part
                 // of its peak, nor of its evidence.
-                if sliding.is_some_and(|k| k.slid_past(q, &p.slide)) {
+                if sliding.is_some_and(|k| k.slid_past(q, &p.slide))
+                    || wall.is_some_and(|w| w.off(q, &p.walls))
+                {
                     continue;
                 }
                 if resolve {
@@ -1131,6 +1158,7 @@ impl EvidenceMap {
             let a = p.echo_half_angle;
             let n = arc_points(a, pl.range_m, r / 2.0);
             let sliding = self.tracks[i].reference();
+            let wall = self.walls[i];
             // The ends have no weight in the model (γ = 0): they are not part of the
             // echo's arc, here as in the moved-in test. Off the axis the arc curls
             // towards the sensor, and its very ends reach into the stripes between the
@@ -1142,6 +1170,7 @@ impl EvidenceMap {
                 if l <= p.free_threshold
                     || l >= p.occupied_threshold
                     || sliding.is_some_and(|k| k.slid_past(q, &p.slide))
+                    || wall.is_some_and(|w| w.off(q, &p.walls))
                 {
                     continue;
                 }
@@ -1230,7 +1259,7 @@ mod tests {
     fn hear_post(m: &mut EvidenceMap) {
         let ahead = Isometry2::identity();
         for k in 0..5 {
-            m.insert(1, 1.02, k * 100 * MS, &ahead, Point2::origin());
+            m.insert(1, 1.02, k * 100 * MS, &ahead, Point2::origin(), 0.0);
         }
     }
 
@@ -1241,7 +1270,7 @@ mod tests {
         let behind = Isometry2::new(nalgebra::Vector2::zeros(), std::f64::consts::PI);
         let mut t = from_ns;
         while t <= to_ns {
-            m.insert(2, 5.0, t, &behind, Point2::origin());
+            m.insert(2, 5.0, t, &behind, Point2::origin(), 0.0);
             t += 100 * MS;
         }
     }
@@ -1265,6 +1294,7 @@ mod tests {
                 k * 100 * MS,
                 &Isometry2::identity(),
                 Point2::origin(),
+                0.0,
             );
         }
         let now = 200 * MS;
@@ -1287,7 +1317,7 @@ mod tests {
         let mut config = Config::default();
         config.perception.map.conflict = 0.0;
         let mut m = EvidenceMap::new(&config);
-        m.insert(1, 1.5, 0, &Isometry2::identity(), Point2::origin());
+        m.insert(1, 1.5, 0, &Isometry2::identity(), Point2::origin(), 0.0);
         assert!(at(&m, 1.52, 35.0, 0) > 0.0);
         assert_eq!(
             at(&m, 1.0, 35.0, 0),
@@ -1298,7 +1328,7 @@ mod tests {
         // With D's cone as narrow as C's, the band ends at 30°.
         config.sonar.half_angle_d_deg = config.sonar.half_angle_c_deg;
         let mut narrow = EvidenceMap::new(&config);
-        narrow.insert(1, 1.5, 0, &Isometry2::identity(), Point2::origin());
+        narrow.insert(1, 1.5, 0, &Isometry2::identity(), Point2::origin(), 0.0);
         assert_eq!(at(&narrow, 1.52, 35.0, 0), 0.0);
     }
 
@@ -1321,13 +1351,13 @@ mod tests {
             let right = Isometry2::new(nalgebra::Vector2::new(0.0, -0.6), 0.0);
             let mut t = 0;
             for _ in 0..10 {
-                m.insert(2, post.x, t, &to_post, Point2::origin());
-                m.insert(3, 6.0, t, &right, Point2::origin());
+                m.insert(2, post.x, t, &to_post, Point2::origin(), 0.0);
+                m.insert(3, 6.0, t, &right, Point2::origin(), 0.0);
                 t += 50 * MS;
             }
             assert!(m.log_odds(post, t) >= occupied);
             for _ in 0..10 {
-                m.insert(1, 1.5, t, &Isometry2::identity(), Point2::origin());
+                m.insert(1, 1.5, t, &Isometry2::identity(), Point2::origin(), 0.0);
                 t += 100 * MS;
             }
             (at(&m, 1.52, 0.0, t), m.log_odds(post, t) >= occupied)
@@ -1358,7 +1388,7 @@ mod tests {
             let mut x = 0.0;
             for _ in 0..20 {
                 let pose = Isometry2::new(nalgebra::Vector2::new(x, 0.28), 30f64.to_radians());
-                m.insert(7, 0.457, t, &pose, Point2::new(x, 0.0));
+                m.insert(7, 0.457, t, &pose, Point2::new(x, 0.0), 0.0);
                 t += 100 * MS;
                 x += 0.05;
             }
@@ -1373,6 +1403,41 @@ mod tests {
         // arc beyond the old range is not the echo's source: not raised.
         let axis = run(0.3);
         assert!(axis < occupied, "{axis}");
+    }
+
+    #[test]
+    fn an_echo_that_a_wall_explains_does_not_raise_its_arc_ahead() {
+        // The platform stands at the start of the 1.4 m rough corridor. Sensor 8, at
+        // the front facing 15°, hears the left wall at its cone's 55° edge, 1.013 m
+        // off; sensor 7, at the corner facing 30°, hears it at its 70° edge, 0.447 m
+        // off. Both name the wall y = 0.7 along the platform's left axis.
+        let occupied = Config::default().perception.map.occupied_threshold as f32;
+        let front = Isometry2::new(nalgebra::Vector2::new(0.29, -0.13), 15f64.to_radians());
+        let corner = Isometry2::new(nalgebra::Vector2::new(0.29, 0.28), 30f64.to_radians());
+        let run = |wall_tolerance: f64, with_corner: bool| {
+            let mut config = Config::default();
+            config.perception.map.wall_tolerance = wall_tolerance;
+            let mut m = EvidenceMap::new(&config);
+            let mut t = 0;
+            for _ in 0..10 {
+                if with_corner {
+                    m.insert(7, 0.447, t, &corner, Point2::origin(), 0.0);
+                }
+                m.insert(8, 1.013, t + 50 * MS, &front, Point2::origin(), 0.0);
+                t += 100 * MS;
+            }
+            // Sensor 8's arc on its axis, a metre ahead in the path.
+            m.log_odds(front * Point2::new(1.013, 0.0), t)
+        };
+        // Without the rule the arc's middle is raised like any echo's.
+        let axis = run(0.0, true);
+        assert!(axis >= occupied, "{axis}");
+        // With it, the wall explains the echo, and the arc is kept only on the wall.
+        let axis = run(0.05, true);
+        assert!(axis < occupied, "{axis}");
+        // One sensor alone names a wall for every axis, and explains nothing.
+        let axis = run(0.05, false);
+        assert!(axis >= occupied, "{axis}");
     }
 
     #[test]
@@ -1430,9 +1495,9 @@ mod tests {
         let post = polar(post_sensor, 0.0, 1.02, 0.0);
         for k in 0..5 {
             let t = k * 100 * MS;
-            m.insert(1, 1.2, t, &Isometry2::identity(), Point2::origin());
+            m.insert(1, 1.2, t, &Isometry2::identity(), Point2::origin(), 0.0);
             let pose = Isometry2::new(post_sensor.coords, 0.0);
-            m.insert(2, 1.0, t, &pose, Point2::origin());
+            m.insert(2, 1.0, t, &pose, Point2::origin(), 0.0);
         }
         (m, person, post)
     }
@@ -1448,6 +1513,7 @@ mod tests {
             t,
             &Isometry2::new(from.coords, 0.0),
             Point2::origin(),
+            0.0,
         );
     }
 
@@ -1522,7 +1588,7 @@ mod tests {
         let ahead = Isometry2::identity();
         for k in 0..10 {
             let t = 10_500 * MS + k * 100 * MS;
-            m.insert(1, 3.0, t, &ahead, Point2::origin());
+            m.insert(1, 3.0, t, &ahead, Point2::origin(), 0.0);
         }
         assert!(m.log_odds(post, 11_400 * MS) <= map_config.free_threshold as f32);
     }
@@ -1538,7 +1604,7 @@ mod tests {
         let origin = Point2::origin();
         let t0 = 5 * S;
         // An echo at 2 m on the axis: the band there is occupied.
-        map.insert(1, 2.0, t0, &ahead, origin);
+        map.insert(1, 2.0, t0, &ahead, origin, 0.0);
         let band = Point2::new(2.02, 0.0);
         let l0 = map.log_odds(band, t0);
         assert!(l0 > 0.5, "{l0}");
@@ -1550,16 +1616,16 @@ mod tests {
         // Evidence taken 55 s in, then a reading far from it 62 s in, which moves the
         // epoch (30 time constants): the evidence keeps its age.
         let mut map = EvidenceMap::new(&config);
-        map.insert(1, 2.0, 55 * S, &ahead, origin);
+        map.insert(1, 2.0, 55 * S, &ahead, origin, 0.0);
         let l55 = map.log_odds(band, 55 * S);
         let behind = Isometry2::new(nalgebra::Vector2::new(0.0, 0.0), std::f64::consts::PI);
-        map.insert(2, 1.0, 62 * S, &behind, origin);
+        map.insert(2, 1.0, 62 * S, &behind, origin, 0.0);
         let got = map.log_odds(band, 63 * S);
         let want = l55 * (-8.0 / tau).exp() as f32;
         assert!((got / want - 1.0).abs() < 1e-4, "{got} against {want}");
         // A new time constant keeps every cell's age: 1 s old, now read with 4 s.
         let mut map = EvidenceMap::new(&config);
-        map.insert(1, 2.0, t0, &ahead, origin);
+        map.insert(1, 2.0, t0, &ahead, origin, 0.0);
         config.perception.map.decay = 4.0;
         config.perception.map.unobserved_decay = 4.0;
         map.reconfigure(&config);
@@ -1598,7 +1664,14 @@ mod tests {
         let (mut m, _) = map(2.0);
         hear_post(&mut m);
         assert!(threat_ahead(&mut m, 20 * S).is_none());
-        m.insert(1, 1.02, 20 * S, &Isometry2::identity(), Point2::origin());
+        m.insert(
+            1,
+            1.02,
+            20 * S,
+            &Isometry2::identity(),
+            Point2::origin(),
+            0.0,
+        );
         assert!(threat_ahead(&mut m, 20 * S).is_some());
     }
 
@@ -1621,7 +1694,7 @@ mod tests {
                 wrapped.tag = super::TAG_MASK - 1;
             }
             for m in [&mut fresh, &mut wrapped] {
-                m.insert(1, 1.02, k as u64 * 100 * MS, pose, Point2::origin());
+                m.insert(1, 1.02, k as u64 * 100 * MS, pose, Point2::origin(), 0.0);
             }
         }
         assert_eq!((fresh.tag, wrapped.tag), (3, 1));

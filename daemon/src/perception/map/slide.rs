@@ -44,7 +44,9 @@
 //! (and of the end-to-end tests) beside a base that reports motion. Under the rule such
 //! a wall is not felt once the platform has travelled `slide_distance`, until its range
 //! shrinks. Range histories alone cannot tell the two apart; the README gives what the
-//! rule does on the course with `slide_distance = 0.3`.
+//! rule does on the course. The other sensors can: an echo that another sensor's names
+//! the same wall beside the path is explained by it ([`super::walls`], on by default),
+//! standing or driving, and that keeps rough corridors clear without this rule.
 
 use super::Placed;
 use nalgebra::{Point2, Vector2};

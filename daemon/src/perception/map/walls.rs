@@ -1,0 +1,267 @@
+//! Echoes that a wall explains (`perception.map.wall_tolerance`).
+//!
+//! A rough wall scatters the beam back from its nearest point inside the cone (SPEC
+//! §11.1): for a sensor that does not face it, that point is at the cone's edge. The
+//! reading's arc, though, spans the whole cone, and off the wall it crosses whatever
+//! lies ahead: in a corridor 1.4 m wide a front sensor's arc crosses the path 0.5 to
+//! 1 m ahead, where nothing is, while the platform stands as much as while it drives.
+//! One reading cannot tell where on its arc the echo came from; the other sensors can.
+//!
+//! A straight wall at offset `c` along a unit normal `n` (the points `q` with
+//! `n·q = c`) gives each sensor that faces it an echo from the direction of its cone
+//! most nearly along `n`, at the range that reaches the wall along that direction:
+//! the foot of the perpendicular when the cone holds it, the cone's edge otherwise.
+//! Turned round, a reading names one wall for each normal: the one through the point
+//! at its range along that direction ([`offset`]). When another sensor's recent reading
+//! names the same wall, within the tolerance, the two echoes are one wall's, and the
+//! wall explains this one. Its source is where the arc meets the wall: a point of the
+//! arc farther from the wall than the tolerance takes none of the echo's occupied
+//! evidence and is not judged as an unknown point of the arc. The free evidence inside
+//! the range is unchanged.
+//!
+//! The normals tried are the platform's four axes: walls beside the path, ahead and
+//! behind it, as in corridors, rooms and doorways the platform drives along or
+//! towards. A wall met at another angle is explained by none of them and is judged as
+//! before, by the arcs alone.
+//!
+//! What it gives up: an obstacle hidden at the wall's range, in the part of the arc the
+//! wall explains away, is not raised by this sensor until it is nearer than the wall
+//! by the tolerance; other sensors that hear it raise it at once. Two echoes from
+//! something that is not a wall (a post straight ahead heard by two front sensors at
+//! the same range) may name a wall facing the platform; the part of the arc kept is
+//! then the band of width 2 × tolerance around that wall, which holds the post while
+//! it is ahead of both sensors: within ±18° of the foot at 1 m, ±26° at 0.5 m.
+
+use super::Placed;
+use nalgebra::{Point2, Vector2};
+
+/// A direction of the cone must meet the wall at least this squarely (its cosine with
+/// the normal): an echo grazing along a wall names no offset worth comparing.
+pub const MIN_COS: f64 = 0.2;
+
+/// The rule's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// How far two readings' walls may differ and still be one, and how far from the
+    /// wall a point of the arc may lie and still be its source (m; 0: off).
+    pub tolerance: f64,
+    /// The echo cone's half-angle (pattern D's: a wall is a large target) (rad).
+    pub half_angle: f64,
+    /// How much older than the reading another sensor's may be (ns).
+    pub window_ns: u64,
+    /// The sonar's minimum range (m): a reading there is clipped and names no wall.
+    pub min_range: f64,
+    /// A reading at or beyond this range saw nothing and names no wall (m).
+    pub reliable_range: f64,
+}
+
+/// A straight wall: the points `q` with `n·q = c`, `n` a unit vector (odometry frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wall {
+    /// The wall's normal, pointing away from the sensors that hear it.
+    pub n: Vector2<f64>,
+    /// Its offset along `n` (m).
+    pub c: f64,
+}
+
+impl Wall {
+    /// Whether `q` lies farther from the wall than the tolerance: not where the echo
+    /// that the wall explains came from.
+    pub fn off(&self, q: Point2<f64>, s: &Settings) -> bool {
+        (self.n.dot(&q.coords) - self.c).abs() > s.tolerance
+    }
+}
+
+/// The offset along `n` of the wall that would give `reading` its echo: through the
+/// point at its range along the direction of its cone most nearly along `n`. None when
+/// no direction of the cone meets such a wall squarely enough ([`MIN_COS`]).
+pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<f64> {
+    let rot = reading.pose.rotation;
+    let axis = rot * Vector2::x();
+    let (cos_a, sin_a) = (s.half_angle.cos(), s.half_angle.sin());
+    // The foot of the perpendicular when the cone holds it, else the nearer edge.
+    let dn = if axis.dot(n) >= cos_a {
+        1.0
+    } else {
+        let side = if axis.perp(n) >= 0.0 { 1.0 } else { -1.0 };
+        (rot * Vector2::new(cos_a, side * sin_a)).dot(n)
+    };
+    if dn < MIN_COS {
+        return None;
+    }
+    Some(n.dot(&reading.pose.translation.vector) + reading.range_m * dn)
+}
+
+/// The wall that explains `reading`, the latest of sensor slot `own`, with the
+/// platform's heading `heading` (rad, odometry frame) at its echo: of the walls it
+/// names along the platform's four axes, the one that the most other sensors' readings
+/// in `latest` name too, within the tolerance, and of those the most closely. None
+/// when the rule is off, the reading is clipped or saw nothing, or no other reading
+/// agrees.
+pub fn explain(
+    own: usize,
+    reading: &Placed,
+    heading: f64,
+    latest: &[Option<Placed>],
+    s: &Settings,
+) -> Option<Wall> {
+    let usable = |r: &Placed| r.range_m > s.min_range && r.range_m < s.reliable_range;
+    if s.tolerance.is_nan() || s.tolerance <= 0.0 || !usable(reading) {
+        return None;
+    }
+    let (cos_h, sin_h) = (heading.cos(), heading.sin());
+    let mut best: Option<(usize, f64, Wall)> = None;
+    // Ahead, to the left, behind and to the right.
+    for n in [
+        (cos_h, sin_h),
+        (-sin_h, cos_h),
+        (-cos_h, -sin_h),
+        (sin_h, -cos_h),
+    ]
+    .map(|(x, y)| Vector2::new(x, y))
+    {
+        let Some(c) = offset(reading, &n, s) else {
+            continue;
+        };
+        let (mut agree, mut err) = (0usize, 0.0f64);
+        for (j, other) in latest.iter().enumerate() {
+            let Some(o) = other else { continue };
+            if j == own || !usable(o) || reading.stamp_ns.abs_diff(o.stamp_ns) > s.window_ns {
+                continue;
+            }
+            let Some(cj) = offset(o, &n, s) else {
+                continue;
+            };
+            let e = (cj - c).abs();
+            if e <= s.tolerance {
+                agree += 1;
+                err += e;
+            }
+        }
+        if agree > 0 {
+            let mean = err / agree as f64;
+            if best.is_none_or(|(b, m, _)| agree > b || (agree == b && mean < m)) {
+                best = Some((agree, mean, Wall { n, c }));
+            }
+        }
+    }
+    best.map(|(_, _, w)| w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Isometry2;
+
+    const MS: u64 = 1_000_000;
+
+    fn settings() -> Settings {
+        Settings {
+            tolerance: 0.05,
+            half_angle: 40f64.to_radians(),
+            window_ns: 500 * MS,
+            min_range: 0.1524,
+            reliable_range: 4.0,
+        }
+    }
+
+    /// A sensor at (x, y) facing `deg`, reading `range_m` at `t_ms`.
+    fn sensor(x: f64, y: f64, deg: f64, range_m: f64, t_ms: u64) -> Placed {
+        Placed {
+            range_m,
+            stamp_ns: t_ms * MS,
+            pose: Isometry2::new(Vector2::new(x, y), deg.to_radians()),
+        }
+    }
+
+    /// What a sensor at height `y` facing `deg` reads of the rough wall y = `wall`:
+    /// the range to it along the direction of its 40° cone nearest to the wall's normal.
+    fn rough(y: f64, deg: f64, wall: f64) -> f64 {
+        let toward = if wall > y { 90.0 } else { -90.0 };
+        let d = (toward - deg).clamp(-40.0, 40.0) + deg;
+        (wall - y) / d.to_radians().sin()
+    }
+
+    #[test]
+    fn the_front_sensors_echo_off_a_corridor_wall_is_explained_and_kept_on_it() {
+        let s = settings();
+        // The left wall of a corridor, 0.7 m off the axis: the platform's front sensor
+        // at 15° hears it at its cone's 55° edge, 1 m off; the one at the corner, facing
+        // 30°, at its 70° edge.
+        let front = sensor(0.29, -0.13, 15.0, rough(-0.13, 15.0, 0.7), 100);
+        let corner = sensor(0.29, 0.28, 30.0, rough(0.28, 30.0, 0.7), 60);
+        assert!((front.range_m - 1.013).abs() < 1e-3, "{}", front.range_m);
+        let mut latest = [None; 12];
+        latest[6] = Some(corner);
+        latest[7] = Some(front);
+        let wall = explain(7, &front, 0.0, &latest, &s).expect("the wall explains it");
+        assert!((wall.n - Vector2::y()).norm() < 1e-9 && (wall.c - 0.7).abs() < 1e-9);
+        // The arc's middle, 1 m ahead in the path, is not the source; its edge on the
+        // wall is.
+        let at = |deg: f64| {
+            let a: f64 = deg.to_radians();
+            front.pose * Point2::new(front.range_m * a.cos(), front.range_m * a.sin())
+        };
+        assert!(wall.off(at(0.0), &s));
+        assert!(!wall.off(at(40.0), &s));
+        // Alone it explains nothing: one reading names a wall for every normal.
+        let mut alone = [None; 12];
+        alone[7] = Some(front);
+        assert_eq!(explain(7, &front, 0.0, &alone, &s), None);
+    }
+
+    #[test]
+    fn a_wall_fed_ahead_at_one_range_or_a_person_in_a_corridor_is_not_a_side_wall() {
+        let s = settings();
+        // `hapticd feed --wall`: the two front sensors read the same range, the rest
+        // nothing. They agree on a wall ahead (their feet), never on one beside.
+        let a = sensor(0.29, -0.13, 15.0, 1.2, 100);
+        let b = sensor(0.29, 0.13, -15.0, 1.2, 50);
+        let mut latest = [None; 12];
+        latest[7] = Some(a);
+        latest[8] = Some(b);
+        let wall = explain(7, &a, 0.0, &latest, &s).expect("a wall ahead");
+        assert!((wall.n - Vector2::x()).norm() < 1e-9);
+        assert!((wall.c - 1.49).abs() < 1e-9);
+        // Its foot straight ahead of the sensor is kept.
+        assert!(!wall.off(Point2::new(1.49, -0.13), &s));
+        // A person 0.8 m ahead in the corridor: the front sensor's echo names a wall
+        // beside the path that the corner sensor, hearing the real one, does not.
+        let front = sensor(0.29, -0.13, 15.0, 0.8, 100);
+        let corner = sensor(0.29, 0.28, 30.0, rough(0.28, 30.0, 0.7), 60);
+        let mut latest = [None; 12];
+        latest[6] = Some(corner);
+        latest[7] = Some(front);
+        assert_eq!(explain(7, &front, 0.0, &latest, &s), None);
+    }
+
+    #[test]
+    fn clipped_blind_stale_and_turned_off_readings_explain_nothing() {
+        let s = settings();
+        let front = sensor(0.29, -0.13, 15.0, 1.013, 1_000);
+        let corner = sensor(0.29, 0.28, 30.0, rough(0.28, 30.0, 0.7), 960);
+        let mut latest = [None; 12];
+        latest[6] = Some(corner);
+        latest[7] = Some(front);
+        assert!(explain(7, &front, 0.0, &latest, &s).is_some());
+        let off = Settings {
+            tolerance: 0.0,
+            ..s
+        };
+        assert_eq!(explain(7, &front, 0.0, &latest, &off), None);
+        // The other reading is too old.
+        latest[6] = Some(Placed {
+            stamp_ns: 400 * MS,
+            ..corner
+        });
+        assert_eq!(explain(7, &front, 0.0, &latest, &s), None);
+        // Or it saw nothing, or it touches.
+        for r in [4.0, 0.1524] {
+            latest[6] = Some(Placed {
+                range_m: r,
+                ..corner
+            });
+            assert_eq!(explain(7, &front, 0.0, &latest, &s), None, "{r}");
+        }
+    }
+}
