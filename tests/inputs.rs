@@ -37,6 +37,17 @@ fn an_absurd_twist_is_refused_flagged_and_does_not_poison_the_dead_reckoning() {
         rig.daemon.log.any(|l| l.contains("twist refused")),
         "the refusal is logged"
     );
+    // And `<prefix>/stats` carries the count, for a driver or `hapticd view`; no
+    // command was sent, so none was refused.
+    let stats = support::remote::stats_watch(&rig.scene.prefix, &rig.scene.domain);
+    stats.until(
+        "a stats sample counting the refused twists",
+        Duration::from_secs(30),
+        |all| {
+            all.iter()
+                .any(|s| s.twists_refused > 0 && s.commands_refused == 0)
+        },
+    );
 }
 
 /// Runs `hapticd args…` and asserts that it refuses the input with exit 2 and a

@@ -63,6 +63,12 @@ pub struct LoopStats {
     pub reconnects: u64,
     /// Stale events.
     pub stale_events: u64,
+    /// Range frames dropped because the perception's queue was full.
+    pub frames_dropped: u64,
+    /// Twists refused as not finite or beyond `source.twist_limit` × v_max.
+    pub twists_refused: u64,
+    /// Commands (the operator's intent on `<prefix>/command`) refused likewise.
+    pub commands_refused: u64,
     /// Tick jitter, tick work, frame to force, frame processing, serial interval.
     pub histograms: [Percentiles; 5],
     /// [`RT_FIFO`], [`RT_MLOCK`] and [`RT_PINNED`] bits.

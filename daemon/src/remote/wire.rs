@@ -23,7 +23,7 @@ use nalgebra::{Point2, Vector2};
 
 /// The protocol version; a peer with another one is refused. Bump it with every change
 /// of a layout below (the golden bytes in the tests pin them).
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 
 const MAGIC: [u8; 2] = *b"hR";
 const HEADER: usize = 4;
@@ -126,7 +126,7 @@ pub const CLOCK_REQUEST_LEN: usize = HEADER + 8 + 8;
 /// A clock reply.
 pub const CLOCK_REPLY_LEN: usize = HEADER + 8 * 4;
 /// A stats message.
-pub const STATS_LEN: usize = HEADER + 11 * 8 + 5 * 5 * 8 + 2;
+pub const STATS_LEN: usize = HEADER + 14 * 8 + 5 * 5 * 8 + 2;
 
 /// Writes little-endian fields into a fixed buffer.
 struct Writer<'a> {
@@ -464,6 +464,9 @@ pub fn encode_stats(s: &LoopStats) -> [u8; STATS_LEN] {
         s.rejected_cobs,
         s.reconnects,
         s.stale_events,
+        s.frames_dropped,
+        s.twists_refused,
+        s.commands_refused,
     ] {
         w.u64(v);
     }
@@ -492,6 +495,9 @@ pub fn decode_stats(bytes: &[u8]) -> Result<LoopStats, WireError> {
         rejected_cobs: r.u64(),
         reconnects: r.u64(),
         stale_events: r.u64(),
+        frames_dropped: r.u64(),
+        twists_refused: r.u64(),
+        commands_refused: r.u64(),
         ..LoopStats::default()
     };
     for h in &mut s.histograms {
@@ -597,7 +603,7 @@ mod tests {
         };
         let bytes = encode_command(&c);
         let mut golden = vec![
-            b'h', b'R', 1, 2, 1, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0,
+            b'h', b'R', 2, 2, 1, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0,
         ];
         golden.extend_from_slice(&1.0f64.to_le_bytes());
         golden.extend_from_slice(&0.0f64.to_le_bytes());
@@ -607,7 +613,7 @@ mod tests {
         assert_eq!(
             encode_clock_request(7, 0x0102).to_vec(),
             [
-                b'h', b'R', 1, 3, 7, 0, 0, 0, 0, 0, 0, 0, 2, 1, 0, 0, 0, 0, 0, 0
+                b'h', b'R', 2, 3, 7, 0, 0, 0, 0, 0, 0, 0, 2, 1, 0, 0, 0, 0, 0, 0
             ]
         );
         let s = ClockSample {
@@ -619,6 +625,8 @@ mod tests {
         assert_eq!(decode_clock_reply(&encode_clock_reply(&s)).unwrap(), s);
         let mut stats = LoopStats {
             ticks: 1000,
+            twists_refused: 5,
+            commands_refused: 6,
             rt: 3,
             ..LoopStats::default()
         };
@@ -626,7 +634,7 @@ mod tests {
         assert_eq!(decode_stats(&encode_stats(&stats)).unwrap(), stats);
         let mut buf = [0; SNAPSHOT_MAX];
         let n = encode_frame(&frame(), &mut buf);
-        assert_eq!(&buf[..4], [b'h', b'R', 1, 1]);
+        assert_eq!(&buf[..4], [b'h', b'R', 2, 1]);
         assert_eq!(n, 221);
     }
 

@@ -141,6 +141,9 @@ fn loop_stats(s: &StatsSnapshot) -> LoopStats {
         rejected_cobs: c.rejected_cobs,
         reconnects: c.reconnects,
         stale_events: c.stale_events,
+        frames_dropped: c.frames_dropped,
+        twists_refused: c.twists_refused,
+        commands_refused: c.commands_refused,
         histograms,
         rt: (if c.rt_granted { RT_FIFO } else { 0 })
             | (if c.memory_locked { RT_MLOCK } else { 0 })

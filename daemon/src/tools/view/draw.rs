@@ -548,8 +548,12 @@ fn draw_stats(frame: &mut Frame, area: Rect, stats: Option<&LoopStats>) {
         s.rejected_crc, s.rejected_length, s.rejected_version, s.rejected_cobs
     )));
     lines.push(Line::raw(format!(
-        "reconnects {}  stale events {}",
-        s.reconnects, s.stale_events
+        "reconnects {}  stale events {}  frames dropped {}",
+        s.reconnects, s.stale_events, s.frames_dropped
+    )));
+    lines.push(Line::raw(format!(
+        "refused: twists {}  commands {}",
+        s.twists_refused, s.commands_refused
     )));
     if s.link_rtt_ns > 0 {
         lines.push(Line::raw(format!(
