@@ -283,3 +283,84 @@ fn a_recording_onto_a_full_disk_stops_at_once_and_still_replays() {
     assert!(stdout.contains("replayed "), "{stdout}");
     assert!(!stdout.contains("replayed 0 force"), "{stdout}");
 }
+
+/// The CPUs in a `Cpus_allowed_list` of `/proc/…/status` ("0-2,5").
+fn cpu_list(s: &str) -> Vec<usize> {
+    s.split(',')
+        .filter(|p| !p.is_empty())
+        .flat_map(|p| match p.split_once('-') {
+            Some((a, b)) => a.parse().unwrap()..=b.parse().unwrap(),
+            None => p.parse().unwrap()..=p.parse().unwrap(),
+        })
+        .collect()
+}
+
+/// The CPUs each thread of `pid` may use, by thread name; the main thread is named
+/// "main".
+fn threads_cpus(pid: u32) -> Vec<(String, Vec<usize>)> {
+    let mut out = Vec::new();
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
+        let task = task.unwrap();
+        let main = task.file_name().to_str() == Some(pid.to_string().as_str());
+        let dir = task.path();
+        let (Ok(comm), Ok(status)) = (
+            std::fs::read_to_string(dir.join("comm")),
+            std::fs::read_to_string(dir.join("status")),
+        ) else {
+            continue;
+        };
+        let list = status
+            .lines()
+            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+            .unwrap_or("")
+            .trim();
+        let name = if main { "main" } else { comm.trim() };
+        out.push((name.to_owned(), cpu_list(list)));
+    }
+    out
+}
+
+/// Item 5: a reloaded configuration is read and parsed off the loop's CPU. With the loop
+/// pinned (`rt.cpu`), the watcher that parses it (the main thread) and the reporter may
+/// run on every other CPU, never the loop's.
+#[test]
+fn the_configuration_is_parsed_off_the_loops_cpu() {
+    let mine = threads_cpus(std::process::id())
+        .into_iter()
+        .find(|(n, _)| n == "main")
+        .map(|(_, c)| c)
+        .unwrap_or_default();
+    if mine.len() < 2 {
+        support::skip("one CPU: nothing to keep the watcher off");
+        return;
+    }
+    let cpu = *mine.last().unwrap();
+    let rig = Rig::start("offcpu", &format!("[rt]\ncpu = {cpu}\n"), &[]);
+    let listener = rig.listener(0.05);
+    listener.until("pushing back", pushing);
+    let pinned = rig
+        .daemon
+        .log
+        .wait_for("the loop's start line", |l| l.contains("haptic loop at"));
+    if !pinned.contains("pinned true") {
+        support::skip(&format!("the loop could not be pinned here: {pinned}"));
+        return;
+    }
+    let pid = rig.daemon.pid().unwrap();
+    let threads = threads_cpus(pid);
+    let of = |name: &str| {
+        threads
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, c)| c.clone())
+            .unwrap_or_else(|| panic!("no thread {name}: {threads:?}"))
+    };
+    assert_eq!(of("hapticd-loop"), [cpu], "{threads:?}");
+    for name in ["main", "hapticd-report"] {
+        let cpus = of(name);
+        assert!(
+            !cpus.is_empty() && !cpus.contains(&cpu),
+            "{name}: {threads:?}"
+        );
+    }
+}

@@ -53,6 +53,50 @@ pub fn input_thread(priority: u8, cpu: Option<usize>) {
     }
 }
 
+/// Keeps the calling thread off `cpu`, the haptic loop's `rt.cpu`: it may run on every
+/// other CPU it was allowed, so that its work (parsing a reloaded configuration,
+/// formatting a report) never queues behind, or preempts, the loop on its CPU. Left as
+/// it is, with an error, when `cpu` is the only CPU it may use.
+pub fn keep_off_cpu(cpu: usize) -> std::io::Result<()> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(std::io::Error::from_raw_os_error(libc::EINVAL));
+    }
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: the set is zeroed, then filled by the kernel; `cpu` is within
+    // CPU_SETSIZE.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size, &mut set) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        if !libc::CPU_ISSET(cpu, &set) {
+            return Ok(());
+        }
+        libc::CPU_CLR(cpu, &mut set);
+        if libc::CPU_COUNT(&set) == 0 {
+            return Err(std::io::Error::other(format!(
+                "CPU {cpu} is the only one this thread may use"
+            )));
+        }
+        if libc::sched_setaffinity(0, size, &set) == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error())
+        }
+    }
+}
+
+/// [`keep_off_cpu`] for the daemon's housekeeping threads (the configuration watcher,
+/// the reporter) when `rt.cpu` pins the loop; a refusal is logged, and the thread runs
+/// on where it was.
+pub fn housekeeping_thread(loop_cpu: Option<usize>, name: &str) {
+    if let Some(cpu) = loop_cpu
+        && let Err(e) = keep_off_cpu(cpu)
+    {
+        tracing::warn!("keeping the {name} thread off the loop's CPU {cpu} refused ({e})");
+    }
+}
+
 /// Stack of each of the daemon's own threads (bytes). When `rt.lock_memory` locked
 /// every mapped page (before [`lock_memory`] took `MCL_ONFAULT`), every page of a stack
 /// was resident, and Rust's default of 2 MiB per thread was a third of the daemon's
@@ -88,5 +132,47 @@ pub fn release_free_heap() {
     // SAFETY: plain FFI, no pointers.
     unsafe {
         libc::malloc_trim(0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CPUs the calling thread may use.
+    fn allowed() -> Vec<usize> {
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        // SAFETY: the set is zeroed, then filled by the kernel.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            assert_eq!(libc::sched_getaffinity(0, size, &mut set), 0);
+            (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect()
+        }
+    }
+
+    #[test]
+    fn a_housekeeping_thread_leaves_the_loops_cpu_and_keeps_the_others() {
+        // In a thread of its own, so the test runner's threads keep their CPUs.
+        std::thread::spawn(|| {
+            let before = allowed();
+            let cpu = before[0];
+            if before.len() == 1 {
+                // The only CPU: refused, and nothing changes.
+                assert!(keep_off_cpu(cpu).is_err());
+                assert_eq!(allowed(), before);
+                return;
+            }
+            keep_off_cpu(cpu).unwrap();
+            let after = allowed();
+            assert_eq!(after, before[1..], "{before:?} -> {after:?}");
+            // Again: already off it, nothing changes.
+            keep_off_cpu(cpu).unwrap();
+            assert_eq!(allowed(), after);
+            assert!(keep_off_cpu(libc::CPU_SETSIZE as usize).is_err());
+        })
+        .join()
+        .unwrap();
     }
 }

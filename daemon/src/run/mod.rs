@@ -294,7 +294,10 @@ fn run_daemon(config: Config, options: &RunOptions) -> Result<String, RunError> 
         config.haptics.law
     );
 
-    // This thread watches the configuration and the pipeline's threads.
+    // This thread watches the configuration and the pipeline's threads; it reads and
+    // parses a changed file, so it keeps off the loop's CPU (the threads it spawned
+    // have their own placement already).
+    crate::rt::housekeeping_thread(config.rt.cpu, "configuration watcher");
     let mut running = config;
     let mut watcher = Watcher::new(&options.config);
     while !signalled.load(Ordering::Relaxed) {

@@ -256,10 +256,12 @@ impl Pipeline {
         let reporter = {
             let stop = Arc::clone(&reporter_stop);
             let ipc_config = config.ipc.clone();
+            let loop_cpu = config.rt.cpu;
             std::thread::Builder::new()
                 .name("hapticd-report".into())
                 .stack_size(crate::rt::THREAD_STACK_BYTES)
                 .spawn(move || {
+                    crate::rt::housekeeping_thread(loop_cpu, "report");
                     // iceoryx2 ports stay on the thread that made them.
                     let stats = Ipc::open(&ipc_config.prefix, &ipc_config.domain, "hapticd-report")
                         .and_then(|ipc| ipc.stats_publisher().map(|p| (ipc, p)));
