@@ -42,11 +42,11 @@
 //! on a clock still let go of a wall a metre ahead of an operator who crawled towards
 //! it: from 0.3 m/s down to a 0.05 m/s crawl, the oracle's force before a wall 1 m
 //! ahead was 0 after 0.89 s (the oracle test below, without the engagement), as the
-//! wall's time to collision at the faded speed passed the horizon again, the force vanished, the operator sped up, and it came back (the oracle
-//! itself still had more than one onset in an approach in 36 of the course's 176
-//! runs, up to 8). Held while the threat lasts, the memory gives one onset per
-//! approach; turning or backing away, or the threat going, releases it, and it
-//! fades on from there.
+//! wall's time to collision at the faded speed passed the horizon again; the force
+//! vanished, the operator sped up, and it came back (the oracle itself still had more
+//! than one onset in an approach in 36 of the course's 176 runs, up to 8). Held while
+//! the threat lasts, the memory gives one onset per approach; turning or backing away,
+//! or the threat going, releases it, and it fades on from there.
 //!
 //! The exact model's path depends on the twist's direction only, and its times scale
 //! with its speed, so judging at another speed is exact. The thesis model's collision

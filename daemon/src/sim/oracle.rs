@@ -619,8 +619,9 @@ mod tests {
         // At 0.3 m/s the wall 1.3 m ahead is within the horizon; then the operator
         // creeps on at 0.05 m/s for 10 s. The remembered speed alone faded below what
         // keeps the wall within the horizon: without the engagement this force was 0
-        // from 888 ms on, with the wall still ahead. While the wall is in the path the memory
-        // is held, so the force never lets go and grows as the platform closes in.
+        // from 888 ms on, with the wall still ahead. While the wall is in the path the
+        // memory is held, so the force never lets go and grows as the platform closes
+        // in.
         let world = World::new(vec![Shape::segment(
             Point2::new(1.3, -3.0),
             Point2::new(1.3, 3.0),

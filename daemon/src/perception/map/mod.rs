@@ -306,7 +306,8 @@ impl Params {
             },
             walls: walls::Settings {
                 tolerance: m.wall_tolerance,
-                half_angle: s.half_angle_d_deg.to_radians(),
+                cos_half_angle: s.half_angle_d_deg.to_radians().cos(),
+                sin_half_angle: s.half_angle_d_deg.to_radians().sin(),
                 window_ns: crate::time::secs_to_ns(config.perception.stale_after),
                 min_range: s.min_range,
                 reliable_range: m.reliable_range.min(s.max_range),

@@ -45,8 +45,10 @@ pub struct Settings {
     /// How far two readings' walls may differ and still be one, and how far from the
     /// wall a point of the arc may lie and still be its source (m; 0: off).
     pub tolerance: f64,
-    /// The echo cone's half-angle (pattern D's: a wall is a large target) (rad).
-    pub half_angle: f64,
+    /// Cosine and sine of the echo cone's half-angle (pattern D's: a wall is a large
+    /// target).
+    pub cos_half_angle: f64,
+    pub sin_half_angle: f64,
     /// How much older than the reading another sensor's may be (ns).
     pub window_ns: u64,
     /// The sonar's minimum range (m): a reading there is clipped and names no wall.
@@ -78,7 +80,7 @@ impl Wall {
 pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<f64> {
     let rot = reading.pose.rotation;
     let axis = rot * Vector2::x();
-    let (cos_a, sin_a) = (s.half_angle.cos(), s.half_angle.sin());
+    let (cos_a, sin_a) = (s.cos_half_angle, s.sin_half_angle);
     // The foot of the perpendicular when the cone holds it, else the nearer edge.
     let dn = if axis.dot(n) >= cos_a {
         1.0
@@ -158,7 +160,8 @@ mod tests {
     fn settings() -> Settings {
         Settings {
             tolerance: 0.05,
-            half_angle: 40f64.to_radians(),
+            cos_half_angle: 40f64.to_radians().cos(),
+            sin_half_angle: 40f64.to_radians().sin(),
             window_ns: 500 * MS,
             min_range: 0.1524,
             reliable_range: 4.0,
@@ -172,6 +175,15 @@ mod tests {
             stamp_ns: t_ms * MS,
             pose: Isometry2::new(Vector2::new(x, y), deg.to_radians()),
         }
+    }
+
+    /// The latest readings of a ring with only `readings` (slot, reading) in it.
+    fn ring(readings: &[(usize, Placed)]) -> [Option<Placed>; 12] {
+        let mut latest = [None; 12];
+        for &(slot, r) in readings {
+            latest[slot] = Some(r);
+        }
+        latest
     }
 
     /// What a sensor at height `y` facing `deg` reads of the rough wall y = `wall`:
@@ -191,9 +203,7 @@ mod tests {
         let front = sensor(0.29, -0.13, 15.0, rough(-0.13, 15.0, 0.7), 100);
         let corner = sensor(0.29, 0.28, 30.0, rough(0.28, 30.0, 0.7), 60);
         assert!((front.range_m - 1.013).abs() < 1e-3, "{}", front.range_m);
-        let mut latest = [None; 12];
-        latest[6] = Some(corner);
-        latest[7] = Some(front);
+        let latest = ring(&[(6, corner), (7, front)]);
         let wall = explain(7, &front, 0.0, &latest, &s).expect("the wall explains it");
         assert!((wall.n - Vector2::y()).norm() < 1e-9 && (wall.c - 0.7).abs() < 1e-9);
         // The arc's middle, 1 m ahead in the path, is not the source; its edge on the
@@ -205,9 +215,7 @@ mod tests {
         assert!(wall.off(at(0.0), &s));
         assert!(!wall.off(at(40.0), &s));
         // Alone it explains nothing: one reading names a wall for every normal.
-        let mut alone = [None; 12];
-        alone[7] = Some(front);
-        assert_eq!(explain(7, &front, 0.0, &alone, &s), None);
+        assert_eq!(explain(7, &front, 0.0, &ring(&[(7, front)]), &s), None);
     }
 
     #[test]
@@ -217,10 +225,7 @@ mod tests {
         // nothing. They agree on a wall ahead (their feet), never on one beside.
         let a = sensor(0.29, -0.13, 15.0, 1.2, 100);
         let b = sensor(0.29, 0.13, -15.0, 1.2, 50);
-        let mut latest = [None; 12];
-        latest[7] = Some(a);
-        latest[8] = Some(b);
-        let wall = explain(7, &a, 0.0, &latest, &s).expect("a wall ahead");
+        let wall = explain(7, &a, 0.0, &ring(&[(7, a), (8, b)]), &s).expect("a wall ahead");
         assert!((wall.n - Vector2::x()).norm() < 1e-9);
         assert!((wall.c - 1.49).abs() < 1e-9);
         // Its foot straight ahead of the sensor is kept.
@@ -229,9 +234,7 @@ mod tests {
         // beside the path that the corner sensor, hearing the real one, does not.
         let front = sensor(0.29, -0.13, 15.0, 0.8, 100);
         let corner = sensor(0.29, 0.28, 30.0, rough(0.28, 30.0, 0.7), 60);
-        let mut latest = [None; 12];
-        latest[6] = Some(corner);
-        latest[7] = Some(front);
+        let latest = ring(&[(6, corner), (7, front)]);
         assert_eq!(explain(7, &front, 0.0, &latest, &s), None);
     }
 
@@ -240,9 +243,7 @@ mod tests {
         let s = settings();
         let front = sensor(0.29, -0.13, 15.0, 1.013, 1_000);
         let corner = sensor(0.29, 0.28, 30.0, rough(0.28, 30.0, 0.7), 960);
-        let mut latest = [None; 12];
-        latest[6] = Some(corner);
-        latest[7] = Some(front);
+        let mut latest = ring(&[(6, corner), (7, front)]);
         assert!(explain(7, &front, 0.0, &latest, &s).is_some());
         let off = Settings {
             tolerance: 0.0,
