@@ -3,9 +3,11 @@
 //!
 //! `cargo run -p hapticd --release --example trace_course -- doorway exact worst_case trim linear [smooth|rough]`
 //! (the last: the surfaces, default the scenario's own). With `DUMP_AT=<tick>` it also
-//! prints, at that tick (ms), each sensor's first candidate and the map's log-odds on a
-//! 5 cm grid of the base frame around the threat (or ahead, without one). With
-//! `HAPTICD_CONFIG=<file>` it starts from that configuration rather than the defaults
+//! prints, at that tick (ms), each sensor's last simulated echo (its reading in inches,
+//! the true range and the echo's path: specular, scatter, second reflection …), each
+//! sensor's first candidate and the map's log-odds on a 5 cm grid of the base frame
+//! around the threat (or ahead, without one; or around `DUMP_CENTRE=x,y` of the base
+//! frame). With `HAPTICD_CONFIG=<file>` it starts from that configuration rather than the defaults
 //! (the arguments still set the model, bearing, trim and law).
 use hapticd::config::{BearingMode, Config, LawKind, ModelKind};
 use hapticd::sim::{closed_loop::ClosedLoop, scenario::Scenario};
@@ -98,16 +100,33 @@ fn dump(run: &ClosedLoop) {
     let now = hapticd::sim::closed_loop::EPOCH_NS + run.sim().time_ns();
     let perception = run.perception();
     let pose = perception.pose_at(now);
+    for id in 1..=12u8 {
+        if let Some(e) = run.sim().echo(id) {
+            println!(
+                "echo s{id} {} in ({:?} m, {:?}){}",
+                e.inches,
+                e.true_range_m,
+                e.path,
+                if e.valid { "" } else { " lost" }
+            );
+        }
+    }
     for o in perception.obstacles().iter() {
         println!(
             "s{} r {:.3} pt ({:.3} {:.3}) path {:?}",
             o.reading.sensor, o.reading.range_m, o.point.x, o.point.y, o.assessment.path_length_m
         );
     }
-    let centre = run
-        .snapshot()
-        .threat
-        .map_or(nalgebra::Point2::new(1.0, 0.0), |t| t.point);
+    // `DUMP_CENTRE=x,y`: the grid's centre in the base frame, rather than the threat.
+    let chosen = std::env::var("DUMP_CENTRE").ok().and_then(|v| {
+        let (x, y) = v.split_once(',')?;
+        Some(nalgebra::Point2::new(x.parse().ok()?, y.parse().ok()?))
+    });
+    let centre = chosen.unwrap_or_else(|| {
+        run.snapshot()
+            .threat
+            .map_or(nalgebra::Point2::new(1.0, 0.0), |t| t.point)
+    });
     print!("  y \\ x");
     for i in -6..=6 {
         print!("{:6.2}", centre.x + f64::from(i) * 0.05);
