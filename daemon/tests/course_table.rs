@@ -96,7 +96,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (78, 176),
+        (84, 176),
         "update the README's account"
     );
     let hit: Vec<&str> = shipped
@@ -106,7 +106,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .collect();
     let hit_in = ["chair_in_path", "sideways_to_wall"];
     assert!(
-        hit.len() == 6 && hit.iter().all(|s| hit_in.contains(s)),
+        hit.len() == 5 && hit.iter().all(|s| hit_in.contains(s)),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place
@@ -173,8 +173,9 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
         })
         .collect();
     assert_eq!(thesis_axis.len(), 8);
-    // The thesis's failure: every law hits the post with smooth surfaces, three of four
-    // with rough ones.
+    // The thesis's failure: every law hits the post with smooth surfaces, one of four
+    // with rough ones (three before the zoned laws' blends, which push from 0.2 m
+    // farther out).
     assert!(
         thesis_axis
             .iter()
@@ -182,7 +183,7 @@ fn exact_and_worst_case_hit_nothing_and_finish_the_corridor_and_the_doorway() {
             .all(|r| r.collided),
         "{thesis_axis:?}"
     );
-    assert_eq!(thesis_axis.iter().filter(|r| r.collided).count(), 7);
+    assert_eq!(thesis_axis.iter().filter(|r| r.collided).count(), 5);
     let stopped: Vec<&Row> = rows
         .iter()
         .filter(|r| {

@@ -1,7 +1,8 @@
 //! Property tests of the force laws and their shaping (SPEC §8.1, §8.2): for every law,
 //! with its default parameters and with random valid ones, the shaped force is finite
 //! and within [0, f_max] whatever comes in, no threat is exactly 0, the raw force never
-//! rises with distance, and the slew limit always holds. The shaper is the vector one,
+//! rises with distance, a zoned law with a blend is continuous in the distance, and the
+//! slew limit always holds. The shaper is the vector one,
 //! fed a fixed direction here; `vector_proptest.rs` turns the direction as well.
 
 use hapticd::config::{
@@ -81,6 +82,17 @@ fn bounds(n: usize) -> impl Strategy<Value = Vec<f64>> {
     })
 }
 
+/// A zoned law's `blend` for `uptos`: none (the thesis's steps), or a share of the
+/// narrowest zone after the first, as validation allows (of 1 m with a single zone).
+fn blend(uptos: &[f64], share: f64) -> f64 {
+    let narrowest = uptos.windows(2).map(|w| w[1] - w[0]).fold(1.0, f64::min);
+    share * narrowest
+}
+
+fn blend_share() -> impl Strategy<Value = f64> {
+    prop_oneof![1 => Just(0.0), 2 => 0.05..=1.0, 1 => Just(1.0)]
+}
+
 /// Gains that start at `first` and shrink by `keep` factors.
 fn shrinking(first: f64, keep: &[f64]) -> Vec<f64> {
     let mut g = first;
@@ -95,8 +107,17 @@ fn shrinking(first: f64, keep: &[f64]) -> Vec<f64> {
 
 fn increasing_linear() -> impl Strategy<Value = IncreasingLinearParams> {
     (1..=MAX_ZONES)
-        .prop_flat_map(|n| (bounds(n), gain(), gain(), vec(keep(), n), vec(keep(), n)))
-        .prop_map(|(uptos, k0, c0, keep_k, keep_c)| {
+        .prop_flat_map(|n| {
+            (
+                bounds(n),
+                gain(),
+                gain(),
+                vec(keep(), n),
+                vec(keep(), n),
+                blend_share(),
+            )
+        })
+        .prop_map(|(uptos, k0, c0, keep_k, keep_c, share)| {
             let ks = shrinking(k0, &keep_k);
             let cs = shrinking(c0, &keep_c);
             let zones = (0..uptos.len())
@@ -106,22 +127,53 @@ fn increasing_linear() -> impl Strategy<Value = IncreasingLinearParams> {
                     c: cs[i],
                 })
                 .collect();
-            IncreasingLinearParams { zones }
+            IncreasingLinearParams {
+                blend: blend(&uptos, share),
+                zones,
+            }
         })
 }
 
 fn staircase() -> impl Strategy<Value = StaircaseParams> {
     (1..=MAX_ZONES)
-        .prop_flat_map(|n| (bounds(n), gain(), gain(), vec(keep(), n)))
-        .prop_map(|(uptos, c, a0, keep_a)| {
+        .prop_flat_map(|n| (bounds(n), gain(), gain(), vec(keep(), n), blend_share()))
+        .prop_map(|(uptos, c, a0, keep_a, share)| {
             let forces = shrinking(a0, &keep_a);
             let zones = uptos
                 .iter()
                 .zip(forces)
                 .map(|(&upto, force)| StaircaseZone { upto, force })
                 .collect();
-            StaircaseParams { c, zones }
+            StaircaseParams {
+                c,
+                blend: blend(&uptos, share),
+                zones,
+            }
         })
+}
+
+/// A random valid zoned law (`increasing_linear` or `staircase`) with a blend > 0.
+fn blended() -> impl Strategy<Value = HapticsConfig> {
+    prop_oneof![
+        (increasing_linear(), 0.05..=1.0f64).prop_map(|(mut p, share)| {
+            let bounds: Vec<f64> = p.zones.iter().map(|z| z.upto).collect();
+            p.blend = blend(&bounds, share);
+            HapticsConfig {
+                law: LawKind::IncreasingLinear,
+                increasing_linear: p,
+                ..HapticsConfig::default()
+            }
+        }),
+        (staircase(), 0.05..=1.0f64).prop_map(|(mut p, share)| {
+            let bounds: Vec<f64> = p.zones.iter().map(|z| z.upto).collect();
+            p.blend = blend(&bounds, share);
+            HapticsConfig {
+                law: LawKind::Staircase,
+                staircase: p,
+                ..HapticsConfig::default()
+            }
+        }),
+    ]
 }
 
 /// A random valid `[haptics]` for one of the four laws.
@@ -192,18 +244,43 @@ fn build(haptics: &HapticsConfig, v_max: f64) -> Result<(Law, Shaper), TestCaseE
     ))
 }
 
-/// The distances at which the active law changes its formula.
+/// The distances at which the active law changes its formula: the zone bounds, and
+/// the ends of their blends.
 fn breaks(haptics: &HapticsConfig) -> Vec<f64> {
+    let (bounds, blend) = zone_bounds(haptics);
     match haptics.law {
         LawKind::Linear => vec![haptics.linear.engage],
         LawKind::Exponential => vec![],
+        _ => bounds.iter().flat_map(|&u| [u, u + blend]).collect(),
+    }
+}
+
+/// A zoned law's bounds and blend (none for the others).
+fn zone_bounds(haptics: &HapticsConfig) -> (Vec<f64>, f64) {
+    match haptics.law {
+        LawKind::IncreasingLinear => {
+            let p = &haptics.increasing_linear;
+            (p.zones.iter().map(|z| z.upto).collect(), p.blend)
+        }
+        LawKind::Staircase => {
+            let p = &haptics.staircase;
+            (p.zones.iter().map(|z| z.upto).collect(), p.blend)
+        }
+        _ => (vec![], 0.0),
+    }
+}
+
+/// The most a zone's own formula falls from `a` to `b` (only `increasing_linear`'s
+/// k/x moves; a staircase's step is flat).
+fn own_change(haptics: &HapticsConfig, a: f64, b: f64) -> f64 {
+    match haptics.law {
         LawKind::IncreasingLinear => haptics
             .increasing_linear
             .zones
             .iter()
-            .map(|z| z.upto)
-            .collect(),
-        LawKind::Staircase => haptics.staircase.zones.iter().map(|z| z.upto).collect(),
+            .map(|z| z.k / a.max(1e-6) - z.k / b)
+            .fold(0.0, f64::max),
+        _ => 0.0,
     }
 }
 
@@ -308,6 +385,58 @@ proptest! {
             let f = [law.force(below, xdot), law.force(upto, xdot), law.force(above, xdot)];
             prop_assert!(f[0] >= f[1] && f[1] >= f[2], "around {upto} at {xdot} m/s: {f:?}");
         }
+    }
+
+    #[test]
+    fn a_blended_zoned_law_is_continuous_at_its_bounds(
+        haptics in blended(),
+        v_max in prop_oneof![0.1..5.0, Just(Platform::from_config(&Config::default()).v_max)],
+        xdot in 0.0..3.0f64,
+    ) {
+        // SPEC §8.2: the force is a continuous function of the obstacles. Across a
+        // bound the floats just below and just above give the same force (to its
+        // rounding, and what the zone's own k/x moves in one float); and along the
+        // ramp beyond it the slope is the ramp's, the step over the blend, plus the
+        // zones' own.
+        let (bounds, blend) = zone_bounds(&haptics);
+        prop_assert!(blend > 0.0);
+        let (law, _) = build(&haptics, v_max)?;
+        for (j, &u) in bounds.iter().enumerate() {
+            let below = f64::from_bits(u.to_bits() - 1);
+            let above = f64::from_bits(u.to_bits() + 1);
+            let (a, b) = (law.force(below, xdot), law.force(above, xdot));
+            // The rounding is of the forces the ramp below u was computed from: at most
+            // the force where it began, at the bound before u.
+            let began = j.checked_sub(1).map_or(0.0, |i| law.force(bounds[i], xdot));
+            let scale = a.abs().max(b.abs()).max(began).max(1.0);
+            prop_assert!((a - b).abs() <= 1e-9 * scale, "across {u}: {a} then {b}");
+            // The middle fifth of the ramp: the change is at most a fifth of the ramp's
+            // whole fall, plus what the zones' own formulas move there (once in the
+            // nearer zone, twice in the gap between the two).
+            let (near, far) = (law.force(u + 0.4 * blend, xdot), law.force(u + 0.6 * blend, xdot));
+            let (start, end) = (law.force(u, xdot), law.force(u + blend, xdot));
+            prop_assert!(
+                near - far <= (start - end) * 0.2 + 1e-9 * scale
+                    + 3.0 * own_change(&haptics, u + 0.4 * blend, u + 0.6 * blend),
+                "beyond {u} (blend {blend}): {near} -> {far}, the ramp {start} -> {end}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_blended_zoned_law_is_never_weaker_than_its_steps(
+        (haptics, v_max) in setup(),
+        x in distance(),
+        xdot in speed(),
+    ) {
+        // The ramps lie beyond the bounds: the blend only ever adds force.
+        let (law, _) = build(&haptics, v_max)?;
+        let mut steps = haptics.clone();
+        steps.increasing_linear.blend = 0.0;
+        steps.staircase.blend = 0.0;
+        let (stepped, _) = build(&steps, v_max)?;
+        let (f, g) = (law.force(x, xdot), stepped.force(x, xdot));
+        prop_assert!(f >= g * (1.0 - 1e-12), "at {x} m, {xdot} m/s: {f} < steps {g}");
     }
 
     #[test]

@@ -116,6 +116,9 @@ pub struct IncreasingLinearZone {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IncreasingLinearParams {
+    /// Width beyond each bound over which the force passes from the nearer zone's to
+    /// the farther one's (m; 0: it steps at the bound). See [`DEFAULT_ZONE_BLEND`].
+    pub blend: f64,
     /// Zones, nearest first.
     pub zones: Vec<IncreasingLinearZone>,
 }
@@ -124,10 +127,26 @@ impl Default for IncreasingLinearParams {
     fn default() -> Self {
         let z = |upto, k, c| IncreasingLinearZone { upto, k, c };
         Self {
+            blend: DEFAULT_ZONE_BLEND,
             zones: vec![z(0.5, 1.0, 3.0), z(1.0, 0.5, 2.0), z(2.0, 0.25, 1.0)],
         }
     }
 }
+
+/// The zoned laws' default `blend` (m): the force passes from one zone's to the next
+/// over the 0.2 m beyond the bound, rather than stepping at it (SPEC §8.2: the force
+/// is a continuous function of the obstacles). The ramp is outside the bound, so the
+/// force is never weaker than the steps give.
+///
+/// A step makes the force's error out of all proportion to the perception's. The
+/// threat's path length is known to a few centimetres at best (the map's 5 cm cells,
+/// the reading's 1-inch quantum, the arc an echo may come from), so with steps a
+/// platform that the force stopped at a bound, its threat measured 1 cm short, feels
+/// the whole step (2 N for the default staircase) above what the true distance gives,
+/// for as long as it stands. Over a blend of width w the error is `step·e/w` instead:
+/// 0.2 N for e = 2 cm under a 2 N step. Past the ramps the zones keep their own law;
+/// 0 gives the thesis's steps.
+pub const DEFAULT_ZONE_BLEND: f64 = 0.2;
 
 /// One step of `staircase`, reaching up to `upto`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -145,6 +164,9 @@ pub struct StaircaseZone {
 pub struct StaircaseParams {
     /// Speed scaling: at v_max the force is `A_i·(1 + c)`.
     pub c: f64,
+    /// Width beyond each bound over which the force passes from the nearer step's to
+    /// the farther one's (m; 0: it steps at the bound). See [`DEFAULT_ZONE_BLEND`].
+    pub blend: f64,
     /// Steps, nearest first.
     pub zones: Vec<StaircaseZone>,
 }
@@ -154,6 +176,7 @@ impl Default for StaircaseParams {
         let z = |upto, force| StaircaseZone { upto, force };
         Self {
             c: 0.5,
+            blend: DEFAULT_ZONE_BLEND,
             zones: vec![z(0.5, 6.0), z(1.0, 4.0), z(1.5, 2.0), z(2.0, 1.0)],
         }
     }
@@ -200,6 +223,12 @@ impl HapticsConfig {
         let k = format!("{key}.increasing_linear.zones");
         let zones = &self.increasing_linear.zones;
         zone_bounds(v, &k, zones.iter().map(|z| z.upto));
+        zone_blend(
+            v,
+            &format!("{key}.increasing_linear.blend"),
+            self.increasing_linear.blend,
+            zones.iter().map(|z| z.upto),
+        );
         for (i, z) in zones.iter().enumerate() {
             v.non_negative(format!("{k}[{i}].k"), z.k);
             v.non_negative(format!("{k}[{i}].c"), z.c);
@@ -216,6 +245,12 @@ impl HapticsConfig {
         v.non_negative(format!("{k}.c"), self.staircase.c);
         let zones = &self.staircase.zones;
         zone_bounds(v, &format!("{k}.zones"), zones.iter().map(|z| z.upto));
+        zone_blend(
+            v,
+            &format!("{k}.blend"),
+            self.staircase.blend,
+            zones.iter().map(|z| z.upto),
+        );
         for (i, z) in zones.iter().enumerate() {
             v.non_negative(format!("{k}.zones[{i}].force"), z.force);
             if i > 0 && z.force > zones[i - 1].force {
@@ -274,6 +309,27 @@ fn zone_bounds(v: &mut Validator, key: &str, bounds: impl ExactSizeIterator<Item
             );
         }
         previous = Some(upto);
+    }
+}
+
+/// A zoned law's `blend` must be finite, ≥ 0 and no wider than any zone but the first
+/// (a ramp starts at a zone's inner bound and must end inside it). Unsorted bounds are
+/// left to [`zone_bounds`].
+fn zone_blend(v: &mut Validator, key: &str, blend: f64, bounds: impl Iterator<Item = f64>) {
+    v.non_negative(key, blend);
+    let bounds: Vec<f64> = bounds.collect();
+    let narrowest = bounds
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    if blend.is_finite() && narrowest > 0.0 && blend > narrowest {
+        v.error(
+            key,
+            format!(
+                "{blend} m is wider than the narrowest zone after the first ({narrowest} m): \
+                 the force's ramp from one zone to the next must end inside the zone it starts in"
+            ),
+        );
     }
 }
 
@@ -359,5 +415,39 @@ mod tests {
         let errors = errors_of(map);
         assert_eq!(errors.len(), 1, "{errors:?}");
         assert!(errors[0].contains("haptics.device_map[1][2]"), "{errors:?}");
+    }
+
+    fn blend_errors(staircase: f64, increasing_linear: f64) -> Vec<String> {
+        let mut config = Config::default();
+        config.haptics.staircase.blend = staircase;
+        config.haptics.increasing_linear.blend = increasing_linear;
+        config.validate().iter().map(|e| e.to_string()).collect()
+    }
+
+    #[test]
+    fn a_blend_wider_than_a_zone_or_not_a_length_is_refused_with_its_key() {
+        // The default zones after the first are 0.5 m (staircase) and 0.5, 1.0 m
+        // (increasing_linear); the first zone may be narrower than the blend.
+        assert!(blend_errors(0.5, 0.5).is_empty());
+        assert!(blend_errors(0.0, 0.0).is_empty());
+        let errors = blend_errors(0.6, 0.2);
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(
+            errors[0].contains("haptics.staircase.blend") && errors[0].contains("0.5 m"),
+            "{errors:?}"
+        );
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let errors = blend_errors(0.2, bad);
+            assert_eq!(errors.len(), 1, "{bad}: {errors:?}");
+            assert!(
+                errors[0].contains("haptics.increasing_linear.blend"),
+                "{errors:?}"
+            );
+        }
+        // A single zone has no zone after it: any finite blend fades it out.
+        let mut config = Config::default();
+        config.haptics.staircase.zones.truncate(1);
+        config.haptics.staircase.blend = 3.0;
+        assert!(config.validate().is_empty(), "{:?}", config.validate());
     }
 }

@@ -74,11 +74,15 @@ enum Kind {
         c: f64,
     },
     IncreasingLinear {
+        /// The width over which one zone's force passes to the next (m).
+        blend: f64,
         zones: Zones<RampZone>,
     },
     Staircase {
         /// `c / v_max` (s/m).
         speed_gain: f64,
+        /// The width over which one step's force passes to the next (m).
+        blend: f64,
         zones: Zones<Step>,
     },
 }
@@ -124,6 +128,7 @@ impl Law {
                     c: z.c,
                 });
                 Kind::IncreasingLinear {
+                    blend: config.increasing_linear.blend,
                     zones: Zones::new(empty, zones),
                 }
             }
@@ -144,6 +149,7 @@ impl Law {
                 });
                 Kind::Staircase {
                     speed_gain,
+                    blend: p.blend,
                     zones: Zones::new(empty, zones),
                 }
             }
@@ -185,18 +191,26 @@ impl Law {
             }
             // SPEC §8.1 `increasing_linear`: zone i covers x_{i-1} < x ≤ x_i (zone 0
             // reaches down to contact); nothing beyond the last zone.
-            Kind::IncreasingLinear { zones } => zones
-                .as_slice()
-                .iter()
-                .find(|z| x <= z.upto)
-                .map_or(0.0, |z| z.c * xdot + z.k / x.max(MIN_DISTANCE_M)),
+            Kind::IncreasingLinear { blend, zones } => zoned(
+                zones.as_slice(),
+                |z| z.upto,
+                *blend,
+                x,
+                |z| z.c * xdot + z.k / x.max(MIN_DISTANCE_M),
+            ),
             // SPEC §8.1 `staircase`: A_i·(1 + c·ẋ/v_max), like a parking sensor;
             // nothing beyond the last step.
-            Kind::Staircase { speed_gain, zones } => zones
-                .as_slice()
-                .iter()
-                .find(|z| x <= z.upto)
-                .map_or(0.0, |z| z.force * (1.0 + speed_gain * xdot)),
+            Kind::Staircase {
+                speed_gain,
+                blend,
+                zones,
+            } => zoned(
+                zones.as_slice(),
+                |z| z.upto,
+                *blend,
+                x,
+                |z| z.force * (1.0 + speed_gain * xdot),
+            ),
         }
     }
 
@@ -208,6 +222,43 @@ impl Law {
             None => 0.0,
         }
     }
+}
+
+/// A zoned law at `x` (≥ 0): the force `own` gives for the zone x lies in (the first
+/// whose `upto` x does not exceed; beyond the last, 0), except within `blend` beyond a
+/// bound, where it passes linearly from the nearer zone's force to its own, both taken
+/// at x (SPEC §8.2: continuous in x).
+///
+/// With zone i's own force `f_i(x)`, beyond the bound u that closes zone i − 1 the
+/// force is `f_{i-1}(x) − t·(f_{i-1}(x) − f_i(x))` with `t = (x − u) / blend`, so it
+/// meets the nearer zone's force at the bound and its own at `u + blend`. The ramp lies
+/// outside the bound, never inside it: the force is never weaker than the steps
+/// would give, only stronger, up to `blend` farther out. Validation keeps `blend`
+/// within every zone but the first, so a ramp ends inside the zone it starts in; and
+/// with the forces not growing away from the obstacle (also validated) the force
+/// falls with x along the ramp as the zones' own forces do.
+fn zoned<Z>(
+    zones: &[Z],
+    upto: impl Fn(&Z) -> f64,
+    blend: f64,
+    x: f64,
+    own: impl Fn(&Z) -> f64,
+) -> f64 {
+    let i = zones
+        .iter()
+        .position(|z| x <= upto(z))
+        .unwrap_or(zones.len());
+    let here = zones.get(i).map_or(0.0, &own);
+    if blend > 0.0
+        && let Some(nearer) = i.checked_sub(1).and_then(|j| zones.get(j))
+    {
+        let beyond = x - upto(nearer);
+        if beyond < blend {
+            let near = own(nearer);
+            return near - beyond / blend * (near - here);
+        }
+    }
+    here
 }
 
 /// e^a − 1 with `a` capped at [`MAX_EXPONENT`]; a NaN `a` stays NaN (unlike `f64::min`,
@@ -297,7 +348,9 @@ mod tests {
 
     #[test]
     fn increasing_linear_zone_bounds_belong_to_the_nearer_zone() {
-        let l = law(LawKind::IncreasingLinear);
+        // The thesis's steps; with the default blend see
+        // `a_blended_increasing_linear_meets_each_zone_at_the_blend_ends`.
+        let l = blended(LawKind::IncreasingLinear, 0.0);
         assert!(close(l.force(0.5, 0.0), 1.0 / 0.5));
         assert!(close(l.force(0.5, 1.0), 3.0 + 2.0));
         assert!(close(l.force(1.0, 1.0), 2.0 + 0.5));
@@ -310,8 +363,12 @@ mod tests {
 
     #[test]
     fn increasing_linear_beyond_the_last_zone_is_zero() {
-        let l = law(LawKind::IncreasingLinear);
+        let l = blended(LawKind::IncreasingLinear, 0.0);
         assert_eq!(l.force(2.000_001, 5.0), 0.0);
+        // With the default blend, beyond the last zone and its ramp.
+        let l = law(LawKind::IncreasingLinear);
+        assert!(l.force(2.1, 5.0) > 0.0);
+        assert_eq!(l.force(2.200_001, 5.0), 0.0);
         assert_eq!(l.force(100.0, 5.0), 0.0);
         assert_eq!(l.force(f64::INFINITY, 5.0), 0.0);
     }
@@ -327,15 +384,99 @@ mod tests {
         assert!(close(l.force(0.0, 0.0), 6.0));
     }
 
+    /// The law of `kind` with its defaults but `blend` (m) on its zones.
+    fn blended(kind: LawKind, blend: f64) -> Law {
+        let mut config = HapticsConfig {
+            law: kind,
+            ..HapticsConfig::default()
+        };
+        config.staircase.blend = blend;
+        config.increasing_linear.blend = blend;
+        Law::from_config(&config, Platform::from_config(&Config::default()).v_max)
+    }
+
     #[test]
-    fn staircase_bounds_and_beyond() {
-        let l = law(LawKind::Staircase);
+    fn staircase_bounds_and_beyond_without_a_blend() {
+        // The thesis's steps: each bound belongs to the zone it closes.
+        let l = blended(LawKind::Staircase, 0.0);
         assert!(close(l.force(0.5, 0.0), 6.0));
         assert!(close(l.force(1.0, 0.0), 4.0));
         assert!(close(l.force(1.5, 0.0), 2.0));
         assert!(close(l.force(2.0, 0.0), 1.0));
         assert_eq!(l.force(2.000_001, 0.0), 0.0);
         assert_eq!(l.force(2.5, 1.0), 0.0);
+    }
+
+    #[test]
+    fn the_default_staircase_passes_from_step_to_step_over_its_blend() {
+        // Blend 0.2 m: each step keeps its force up to its bound and the next step's
+        // starts 0.2 m beyond it, the force linear in between; beyond the last bound it
+        // reaches 0 at 2.2 m. Never weaker than the thesis's steps.
+        let l = law(LawKind::Staircase);
+        assert!(close(l.force(0.5, 0.0), 6.0));
+        assert!(close(l.force(0.6, 0.0), 5.0));
+        assert!(close(l.force(0.7, 0.0), 4.0));
+        assert!(close(l.force(1.0, 0.0), 4.0));
+        assert!(close(l.force(1.05, 0.0), 3.5));
+        assert!(close(l.force(1.1, 0.0), 3.0));
+        assert!(close(l.force(1.2, 0.0), 2.0));
+        assert!(close(l.force(2.0, 0.0), 1.0));
+        assert!(close(l.force(2.1, 0.0), 0.5));
+        assert_eq!(l.force(2.2, 0.0), 0.0);
+        assert_eq!(l.force(2.5, 1.0), 0.0);
+        // The speed scaling applies to both steps alike.
+        let v_max = Platform::from_config(&Config::default()).v_max;
+        assert!(close(l.force(1.1, v_max), 3.0 * 1.5));
+        let steps = blended(LawKind::Staircase, 0.0);
+        for i in 0..=250 {
+            let x = f64::from(i) * 0.01;
+            assert!(l.force(x, 0.3) >= steps.force(x, 0.3), "weaker at {x}");
+        }
+    }
+
+    #[test]
+    fn a_blended_increasing_linear_meets_each_zone_at_the_blend_ends() {
+        // Zones (upto, k, c): (0.5, 1, 3), (1.0, 0.5, 2), (2.0, 0.25, 1).
+        let l = law(LawKind::IncreasingLinear);
+        let own = |k: f64, c: f64, x: f64, v: f64| c * v + k / x;
+        assert!(close(l.force(0.5, 0.3), own(1.0, 3.0, 0.5, 0.3)));
+        assert!(close(l.force(0.7, 0.3), own(0.5, 2.0, 0.7, 0.3)));
+        let mid = (own(1.0, 3.0, 0.6, 0.3) + own(0.5, 2.0, 0.6, 0.3)) / 2.0;
+        assert!(close(l.force(0.6, 0.3), mid));
+        assert!(close(l.force(2.0, 0.0), own(0.25, 1.0, 2.0, 0.0)));
+        assert!(close(l.force(2.1, 0.0), own(0.25, 1.0, 2.1, 0.0) / 2.0));
+        assert_eq!(l.force(2.2, 0.0), 0.0);
+        // Without the blend it steps at 0.5 m, as the thesis's zones do.
+        let steps = blended(LawKind::IncreasingLinear, 0.0);
+        assert!(close(steps.force(0.5, 0.3), own(1.0, 3.0, 0.5, 0.3)));
+        assert!(close(
+            steps.force(0.500_001, 0.3),
+            own(0.5, 2.0, 0.500_001, 0.3)
+        ));
+        for i in 1..=250 {
+            let x = f64::from(i) * 0.01;
+            assert!(l.force(x, 0.3) >= steps.force(x, 0.3), "weaker at {x}");
+        }
+    }
+
+    #[test]
+    fn a_blended_law_has_no_step_and_never_rises_with_distance() {
+        for kind in [LawKind::Staircase, LawKind::IncreasingLinear] {
+            let l = law(kind);
+            let mut last = l.force(0.0, 0.2);
+            for i in 1..=30_000 {
+                let x = f64::from(i) * 1e-4;
+                let f = l.force(x, 0.2);
+                // Away from contact (where k/x is steep by design) the steepest either
+                // gets is a blend's ramp, its steps of 1–2 N over 0.2 m plus k/x's own
+                // slope: under 25 N/m, so under 2.5 mN per 0.1 mm. A step of 1 N is not.
+                if x >= 0.3 {
+                    assert!(last - f < 2.5e-3, "{kind:?} steps at {x}: {last} -> {f}");
+                }
+                assert!(f <= last + 1e-12, "{kind:?} rises at {x}: {last} -> {f}");
+                last = f;
+            }
+        }
     }
 
     #[test]
@@ -394,6 +535,7 @@ mod tests {
         let mut config = Config::default();
         config.haptics.law = LawKind::IncreasingLinear;
         config.haptics.increasing_linear.zones = ramp(MAX_ZONES);
+        config.haptics.increasing_linear.blend = 0.0;
         assert!(config.validate().is_empty(), "{:?}", config.validate());
         let l = Law::from_config(&config.haptics, 1.0);
         assert!(close(l.force(0.1 * MAX_ZONES as f64, 0.0), 1.0 / 1.6));
@@ -407,6 +549,7 @@ mod tests {
             law: LawKind::Staircase,
             staircase: crate::config::StaircaseParams {
                 c: 0.0,
+                blend: 0.0,
                 zones: vec![StaircaseZone {
                     upto: 1.0,
                     force: 3.0,
