@@ -55,6 +55,9 @@ pub struct Options {
     /// Whether to run both loops side by side, at once on the same CPU: the test of
     /// whose the stalls are ([`side_by_side`]).
     pub side_by_side: bool,
+    /// The conditions to run: `[false, true]` (idle, then the other core loaded), or
+    /// one of them.
+    pub conditions: &'static [bool],
 }
 
 impl Options {
@@ -69,6 +72,7 @@ impl Options {
             trace: true,
             interleaved: true,
             side_by_side: true,
+            conditions: &[false, true],
         }
     }
 
@@ -279,6 +283,9 @@ struct Side {
     left_out: u64,
     /// Whether the steal counter was read around every run's stalls.
     steal_read: bool,
+    /// Each run's ticks later than 1 ms and the steal of the loops' CPU (ticks of
+    /// `/proc/stat`) while it ran, in order.
+    runs: Vec<(u64, u64)>,
 }
 
 impl Side {
@@ -290,6 +297,7 @@ impl Side {
             traced: stats::histogram(),
             left_out: 0,
             steal_read: true,
+            runs: Vec::new(),
         }
     }
 
@@ -313,7 +321,8 @@ impl Side {
         let capture = start_capture(o, trace);
         let steal = Steal::start(o.cpu);
         let result = f();
-        self.steal.add(&steal.since());
+        let spent = steal.since();
+        self.steal.add(&spent);
         if let Some(c) = capture {
             let under_test = result.as_ref().ok().and_then(|r| r.pid);
             match c.finish(under_test) {
@@ -338,8 +347,36 @@ impl Side {
         self.hist
             .add(&run.hist)
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        self.runs.push((later_than(&run.hist, 1), spent.cpu.0));
         Ok(run.command)
     }
+}
+
+/// The rounds of one condition, one by one: each side's ticks later than 1 ms and the
+/// steal of the loops' CPU while it ran. A difference that every round shows is the
+/// loop's or its process's; one that a few rounds carry is the machine's at that time
+/// (the host busier then), which the A B order spreads over both sides only on average.
+fn round_note(condition: &str, cpu: usize, ours: &Side, reference: &Side) -> String {
+    let ms = crate::machine::ms_per_tick();
+    let rounds: Vec<String> = reference
+        .runs
+        .iter()
+        .zip(&ours.runs)
+        .enumerate()
+        .map(|(i, ((rl, rs), (ol, os)))| {
+            format!(
+                "{}: {rl} · {:.0} | {ol} · {:.0}",
+                i + 1,
+                *rs as f64 * ms,
+                *os as f64 * ms
+            )
+        })
+        .collect();
+    format!(
+        "{condition}, round by round (cyclictest | hapticd: ticks later than 1 ms · steal of \
+         CPU {cpu} in ms while it ran): {}",
+        rounds.join("; ")
+    )
 }
 
 /// A tracefs capture of the loops' CPU, while tracing works; the first failure turns
@@ -639,7 +676,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
     } else {
         Err("turned off".into())
     };
-    let interleaved: &[bool] = if o.interleaved { &[false, true] } else { &[] };
+    let interleaved: &[bool] = if o.interleaved { o.conditions } else { &[] };
     for &loaded in interleaved {
         let condition = condition_name(loaded);
         let load_before = crate::machine::loadavg();
@@ -774,6 +811,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             ours.steal.describe(o.cpu),
             reference.steal.describe(o.cpu),
         ));
+        section
+            .notes
+            .push(round_note(condition, o.cpu, &ours, &reference));
         if traced {
             section.notes.push(format!(
                 "{condition}, the kernel's view (tracefs, deadline `hrtimer_start … mode=ABS` \
@@ -835,7 +875,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         );
     }
     if o.side_by_side {
-        for loaded in [false, true] {
+        for &loaded in o.conditions {
             side_by_side(ctx, &o, loaded, &mut trace, &mut section)?;
         }
     }
@@ -922,6 +962,22 @@ mod tests {
             "{last}"
         );
         let _ = std::fs::remove_dir_all(stalls_dir());
+    }
+
+    #[test]
+    fn the_round_note_lists_each_round_of_both_sides() {
+        let (mut ours, mut reference) = (Side::new(), Side::new());
+        reference.runs = vec![(19, 6), (5, 5)];
+        ours.runs = vec![(6, 9), (3, 2)];
+        let note = round_note("no added load", 1, &ours, &reference);
+        let ms = crate::machine::ms_per_tick();
+        let round = |i: u32, (rl, rs): (u64, f64), (ol, os): (u64, f64)| {
+            format!("{i}: {rl} · {:.0} | {ol} · {:.0}", rs * ms, os * ms)
+        };
+        assert!(note.starts_with("no added load, round by round"), "{note}");
+        assert!(note.contains("steal of CPU 1"), "{note}");
+        assert!(note.contains(&round(1, (19, 6.0), (6, 9.0))), "{note}");
+        assert!(note.contains(&round(2, (5, 5.0), (3, 2.0))), "{note}");
     }
 
     #[test]

@@ -40,6 +40,10 @@ struct Cli {
     /// `side-by-side` (both loops at once on one CPU: whose the stalls are).
     #[arg(long, global = true, value_enum)]
     jitter_only: Option<JitterPart>,
+    /// Only one condition of the jitter benchmark: `idle` (no added load) or `loaded`
+    /// (stress-ng on the other core); default both.
+    #[arg(long, global = true, value_enum)]
+    jitter_condition: Option<JitterCondition>,
     /// Seconds of the soak (default 600, or 60 with --quick).
     #[arg(long, global = true)]
     soak_secs: Option<f64>,
@@ -52,6 +56,13 @@ struct Cli {
     /// Where `all` writes its report (default: BENCHMARKS.md at the repository root).
     #[arg(long, global = true)]
     out: Option<PathBuf>,
+}
+
+/// A condition of the jitter benchmark.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum JitterCondition {
+    Idle,
+    Loaded,
 }
 
 /// A part of the jitter benchmark.
@@ -291,6 +302,7 @@ fn main() -> ExitCode {
     let fuzz_streams = cli.fuzz_streams.unwrap_or(10_000_000);
     let jitter_secs = cli.jitter_secs;
     let jitter_only = cli.jitter_only;
+    let jitter_condition = cli.jitter_condition;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let command = format!("cargo run -p hapticd-bench --release -- {}", args.join(" "));
     let started = Instant::now();
@@ -306,6 +318,11 @@ fn main() -> ExitCode {
                 let mut o = jitter::Options::new(quick, jitter_secs);
                 o.interleaved = jitter_only != Some(JitterPart::SideBySide);
                 o.side_by_side = jitter_only != Some(JitterPart::Interleaved);
+                o.conditions = match jitter_condition {
+                    Some(JitterCondition::Idle) => &[false],
+                    Some(JitterCondition::Loaded) => &[true],
+                    None => &[false, true],
+                };
                 jitter::run(c, o)
             }),
         ),

@@ -269,6 +269,10 @@ pub fn render(run: &RunInfo, facts: &Facts, sections: &[Section]) -> String {
     );
     let _ = writeln!(
         t,
+        "cargo run -p hapticd-bench --release -- jitter --jitter-only interleaved --jitter-condition idle    # one condition"
+    );
+    let _ = writeln!(
+        t,
         "cargo run -p hapticd-bench --release -- fuzz --fuzz-streams 10000000"
     );
     let _ = writeln!(
