@@ -89,8 +89,14 @@ fn blend(uptos: &[f64], share: f64) -> f64 {
     share * narrowest
 }
 
-fn blend_share() -> impl Strategy<Value = f64> {
-    prop_oneof![1 => Just(0.0), 2 => 0.05..=1.0, 1 => Just(1.0)]
+/// Any valid share: none (the thesis's steps) as often as not.
+fn blend_share() -> BoxedStrategy<f64> {
+    prop_oneof![1 => Just(0.0), 2 => 0.05..=1.0, 1 => Just(1.0)].boxed()
+}
+
+/// A share > 0: a blend there is.
+fn some_blend() -> BoxedStrategy<f64> {
+    (0.05..=1.0f64).boxed()
 }
 
 /// Gains that start at `first` and shrink by `keep` factors.
@@ -105,16 +111,18 @@ fn shrinking(first: f64, keep: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-fn increasing_linear() -> impl Strategy<Value = IncreasingLinearParams> {
+/// Random valid `increasing_linear` zones, with a blend of a `share` of what
+/// validation allows.
+fn increasing_linear(share: BoxedStrategy<f64>) -> impl Strategy<Value = IncreasingLinearParams> {
     (1..=MAX_ZONES)
-        .prop_flat_map(|n| {
+        .prop_flat_map(move |n| {
             (
                 bounds(n),
                 gain(),
                 gain(),
                 vec(keep(), n),
                 vec(keep(), n),
-                blend_share(),
+                share.clone(),
             )
         })
         .prop_map(|(uptos, k0, c0, keep_k, keep_c, share)| {
@@ -134,9 +142,10 @@ fn increasing_linear() -> impl Strategy<Value = IncreasingLinearParams> {
         })
 }
 
-fn staircase() -> impl Strategy<Value = StaircaseParams> {
+/// Random valid `staircase` steps, with a blend of a `share` of what validation allows.
+fn staircase(share: BoxedStrategy<f64>) -> impl Strategy<Value = StaircaseParams> {
     (1..=MAX_ZONES)
-        .prop_flat_map(|n| (bounds(n), gain(), gain(), vec(keep(), n), blend_share()))
+        .prop_flat_map(move |n| (bounds(n), gain(), gain(), vec(keep(), n), share.clone()))
         .prop_map(|(uptos, c, a0, keep_a, share)| {
             let forces = shrinking(a0, &keep_a);
             let zones = uptos
@@ -152,28 +161,26 @@ fn staircase() -> impl Strategy<Value = StaircaseParams> {
         })
 }
 
-/// A random valid zoned law (`increasing_linear` or `staircase`) with a blend > 0.
-fn blended() -> impl Strategy<Value = HapticsConfig> {
+/// A random valid zoned law (`increasing_linear` or `staircase`), its blend a `share`
+/// of what validation allows.
+fn zoned(share: BoxedStrategy<f64>) -> impl Strategy<Value = HapticsConfig> {
     prop_oneof![
-        (increasing_linear(), 0.05..=1.0f64).prop_map(|(mut p, share)| {
-            let bounds: Vec<f64> = p.zones.iter().map(|z| z.upto).collect();
-            p.blend = blend(&bounds, share);
-            HapticsConfig {
-                law: LawKind::IncreasingLinear,
-                increasing_linear: p,
-                ..HapticsConfig::default()
-            }
+        increasing_linear(share.clone()).prop_map(|increasing_linear| HapticsConfig {
+            law: LawKind::IncreasingLinear,
+            increasing_linear,
+            ..HapticsConfig::default()
         }),
-        (staircase(), 0.05..=1.0f64).prop_map(|(mut p, share)| {
-            let bounds: Vec<f64> = p.zones.iter().map(|z| z.upto).collect();
-            p.blend = blend(&bounds, share);
-            HapticsConfig {
-                law: LawKind::Staircase,
-                staircase: p,
-                ..HapticsConfig::default()
-            }
+        staircase(share).prop_map(|staircase| HapticsConfig {
+            law: LawKind::Staircase,
+            staircase,
+            ..HapticsConfig::default()
         }),
     ]
+}
+
+/// A random valid zoned law with a blend > 0.
+fn blended() -> impl Strategy<Value = HapticsConfig> {
+    zoned(some_blend())
 }
 
 /// A random valid `[haptics]` for one of the four laws.
@@ -183,26 +190,18 @@ fn random_haptics() -> impl Strategy<Value = HapticsConfig> {
         prop_oneof![1.0..5000.0, Just(200.0)],
     );
     let law = prop_oneof![
-        (0.0..5.0, gain(), gain()).prop_map(|(engage, k, c)| HapticsConfig {
+        1 => (0.0..5.0, gain(), gain()).prop_map(|(engage, k, c)| HapticsConfig {
             law: LawKind::Linear,
             linear: LinearParams { engage, k, c },
             ..HapticsConfig::default()
         }),
-        (gain(), gain()).prop_map(|(k, c)| HapticsConfig {
+        1 => (gain(), gain()).prop_map(|(k, c)| HapticsConfig {
             law: LawKind::Exponential,
             exponential: ExponentialParams { k, c },
             ..HapticsConfig::default()
         }),
-        increasing_linear().prop_map(|increasing_linear| HapticsConfig {
-            law: LawKind::IncreasingLinear,
-            increasing_linear,
-            ..HapticsConfig::default()
-        }),
-        staircase().prop_map(|staircase| HapticsConfig {
-            law: LawKind::Staircase,
-            staircase,
-            ..HapticsConfig::default()
-        }),
+        // Two of the four laws, so as often as each of the others.
+        2 => zoned(blend_share()),
     ];
     (law, limits).prop_map(|(h, (f_max, slew))| HapticsConfig { f_max, slew, ..h })
 }
@@ -425,7 +424,8 @@ proptest! {
 
     #[test]
     fn a_blended_zoned_law_is_never_weaker_than_its_steps(
-        (haptics, v_max) in setup(),
+        haptics in blended(),
+        v_max in prop_oneof![0.1..5.0, Just(Platform::from_config(&Config::default()).v_max)],
         x in distance(),
         xdot in speed(),
     ) {

@@ -395,6 +395,18 @@ mod tests {
         Law::from_config(&config, Platform::from_config(&Config::default()).v_max)
     }
 
+    /// The default law of `kind` gives at least the thesis's steps from 1 cm to 2.5 m.
+    fn never_weaker_than_its_steps(kind: LawKind) {
+        let (l, steps) = (law(kind), blended(kind, 0.0));
+        for i in 1..=250 {
+            let x = f64::from(i) * 0.01;
+            assert!(
+                l.force(x, 0.3) >= steps.force(x, 0.3),
+                "{kind:?} weaker at {x}"
+            );
+        }
+    }
+
     #[test]
     fn staircase_bounds_and_beyond_without_a_blend() {
         // The thesis's steps: each bound belongs to the zone it closes.
@@ -427,11 +439,7 @@ mod tests {
         // The speed scaling applies to both steps alike.
         let v_max = Platform::from_config(&Config::default()).v_max;
         assert!(close(l.force(1.1, v_max), 3.0 * 1.5));
-        let steps = blended(LawKind::Staircase, 0.0);
-        for i in 0..=250 {
-            let x = f64::from(i) * 0.01;
-            assert!(l.force(x, 0.3) >= steps.force(x, 0.3), "weaker at {x}");
-        }
+        never_weaker_than_its_steps(LawKind::Staircase);
     }
 
     #[test]
@@ -453,10 +461,7 @@ mod tests {
             steps.force(0.500_001, 0.3),
             own(0.5, 2.0, 0.500_001, 0.3)
         ));
-        for i in 1..=250 {
-            let x = f64::from(i) * 0.01;
-            assert!(l.force(x, 0.3) >= steps.force(x, 0.3), "weaker at {x}");
-        }
+        never_weaker_than_its_steps(LawKind::IncreasingLinear);
     }
 
     #[test]
