@@ -317,20 +317,47 @@ impl Params {
 }
 
 /// The window as a reading sweeps it: its first world cell, as an index pair and as
-/// floats, its span in cells and the cells per metre.
+/// floats, its span in cells, the cells per metre, and its slot tables (the storage row
+/// and column of each cell counted from the first), each `span` long.
 #[derive(Debug, Clone, Copy)]
-struct Sweep {
+struct Sweep<'t> {
     first: (i32, i32),
     corner: (f64, f64),
     span: f64,
     per_metre: f64,
+    rows: &'t [u32],
+    columns: &'t [u32],
 }
 
-impl Sweep {
+impl<'t> Sweep<'t> {
+    /// The window of `span` cells a side whose first world cell is `first`.
+    ///
+    /// # Panics
+    /// If a slot table is shorter than the span ([`Self::cell`] relies on it).
+    fn new(
+        first: (i32, i32),
+        span: usize,
+        per_metre: f64,
+        (rows, columns): (&'t [u32], &'t [u32]),
+    ) -> Self {
+        assert!(
+            rows.len() >= span && columns.len() >= span,
+            "slot tables shorter than the window"
+        );
+        Self {
+            first,
+            corner: (f64::from(first.0), f64::from(first.1)),
+            span: span as f64,
+            per_metre,
+            rows,
+            columns,
+        }
+    }
+
     /// The storage slot and [`key`] of the cell of `q` (odometry frame), if the window
-    /// holds it; `rows` and `columns` are the window's slot tables.
+    /// holds it.
     #[inline(always)]
-    fn cell(&self, q: Point2<f64>, rows: &[u32], columns: &[u32]) -> Option<(usize, u32)> {
+    fn cell(&self, q: Point2<f64>) -> Option<(usize, u32)> {
         // The cell counted from the window's corner: in the window iff both lie in
         // [0, span) (a NaN in neither), and then truncation is the floor.
         let u = (
@@ -340,12 +367,13 @@ impl Sweep {
         if !(u.0 >= 0.0 && u.0 < self.span && u.1 >= 0.0 && u.1 < self.span) {
             return None;
         }
-        // SAFETY: both lie in [0, span), and span ≤ 801 fits an i32.
+        // SAFETY: both lie in [0, span), and span ≤ 801 fits an i32; the slot tables
+        // are at least `span` long ([`Self::new`]), so the indices are in bounds.
         let (a0, a1) = unsafe { (u.0.to_int_unchecked::<i32>(), u.1.to_int_unchecked::<i32>()) };
-        Some((
-            (rows[a0 as usize] + columns[a1 as usize]) as usize,
-            key(self.first.0 + a0, self.first.1 + a1),
-        ))
+        let slot = unsafe {
+            self.rows.get_unchecked(a0 as usize) + self.columns.get_unchecked(a1 as usize)
+        };
+        Some((slot as usize, key(self.first.0 + a0, self.first.1 + a1)))
     }
 }
 
@@ -582,34 +610,50 @@ fn add_band(
 
 /// Finds the cells of one free ring's points, in the order of `arc`: the ring at
 /// radius `rho` of a sensor at `pose`, its evidence weighed by `w` (the range's), in
-/// the window `grid` with its slot tables (the cone's edges, γ ≤ 0, carry nothing).
-/// Apart from [`EvidenceMap::insert`]'s other loops, so its loop keeps the pose and
-/// the window in registers (the same arithmetic, bit for bit).
+/// the window `grid`, appended to `ring`. In the free cone (`STRIPE` false) every point
+/// with weight (the cone's edges, γ ≤ 0, carry nothing); in the wide stripe (`STRIPE`
+/// true) only the points of positive weight below `edge_gamma` (γ at the free cone's
+/// edge) whose cell is [`BIG`] in `flags`, marked `wide`. Apart from
+/// [`EvidenceMap::insert`]'s other loops, so its loop keeps the pose and the window in
+/// registers (the same arithmetic, bit for bit), and one copy for each kind of ring,
+/// so neither tests the other's conditions; it writes into the ring's reserved room,
+/// without a capacity check per point.
 #[inline(never)]
-fn find_free(
+fn find_free<const STRIPE: bool>(
     arc: &[SweepPoint],
-    rho: f64,
-    w: f64,
+    (rho, w): (f64, f64),
     pose: &Isometry2<f64>,
-    (grid, rows, columns): (&Sweep, &[u32], &[u32]),
+    grid: &Sweep,
+    (flags, edge_gamma): (&[u8], f64),
     ring: &mut Vec<RingCell>,
 ) {
+    ring.reserve(arc.len());
+    let start = ring.len();
+    let room = &mut ring.spare_capacity_mut()[..arc.len()];
+    let mut found = 0;
     for point in arc {
-        if point.gamma <= 0.0 {
+        if !(point.gamma > 0.0 && (!STRIPE || point.gamma < edge_gamma)) {
             continue;
         }
         let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
-        let Some((slot, key)) = grid.cell(q, rows, columns) else {
+        let Some((slot, key)) = grid.cell(q) else {
             continue;
         };
-        ring.push(RingCell {
+        if STRIPE && flags[slot] & IS_BIG == 0 {
+            continue;
+        }
+        // At most one cell per point: `found` < `arc.len()`, the room's length.
+        room[found].write(RingCell {
             slot: slot as u32,
             key,
-            // (free · γ) · w, as it always was.
+            // (free · γ) · w, as it always was (γ_D in the stripe).
             delta: (point.free * w) as f32,
-            wide: false,
+            wide: STRIPE,
         });
+        found += 1;
     }
+    // SAFETY: the first `found` cells of the room, just past the old length, are written.
+    unsafe { ring.set_len(start + found) };
 }
 
 /// Adds one free ring's evidence (every `delta` < 0), what [`add_band`] does with
@@ -866,12 +910,6 @@ impl EvidenceMap {
         // the first is at `first_slot + u` modulo the side), tabled again only when
         // the window has moved.
         let first = (centre.0 - self.half, centre.1 - self.half);
-        let grid = Sweep {
-            first,
-            corner: (f64::from(first.0), f64::from(first.1)),
-            span: f64::from(2 * self.half + 1),
-            per_metre: p.per_metre,
-        };
         if self.tabled != Some(first) {
             let n = self.side as i32;
             let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
@@ -884,6 +922,12 @@ impl EvidenceMap {
         }
         let rows = std::mem::take(&mut self.rows);
         let columns = std::mem::take(&mut self.columns);
+        let grid = Sweep::new(
+            first,
+            (2 * self.half + 1) as usize,
+            p.per_metre,
+            (&rows, &columns),
+        );
         let a = p.half_angle;
         self.decay
             .rebase(stamp_ns, self.cells.iter_mut().map(|c| &mut c.weight));
@@ -910,10 +954,9 @@ impl EvidenceMap {
         // are under way at once rather than one after the other behind each point's
         // arithmetic. The band's rings are all found before any is updated: the
         // conflict resolution's peak is the band as seen before this reading.
-        // The slot and key of a swept point's cell at radius `rho`, if the window has it.
+        // A swept point at radius `rho`, in the odometry frame.
         let at =
             |rho: f64, point: &SweepPoint| pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
-        let cell_at = |rho: f64, point: &SweepPoint| grid.cell(at(rho, point), &rows, &columns);
         let mut ring = std::mem::take(&mut self.ring);
         ring.clear();
         let resolve = p.conflict != Conflict::Off;
@@ -924,7 +967,7 @@ impl EvidenceMap {
             let n = arc_points(ae, rho, step);
             for point in echo_arcs.sweep_or(n, evidence_of(&p), &mut spare) {
                 let q = at(rho, point);
-                let Some((slot, key)) = grid.cell(q, &rows, &columns) else {
+                let Some((slot, key)) = grid.cell(q) else {
                     continue;
                 };
                 // Not where an echo that slides along came from ([`slide`]): no part
@@ -973,12 +1016,12 @@ impl EvidenceMap {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
             let n = arc_points(a, rho, step);
             ring.clear();
-            find_free(
+            find_free::<false>(
                 arcs.sweep_or(n, evidence_of(&p), &mut spare),
-                rho,
-                w,
+                (rho, w),
                 pose,
-                (&grid, &rows, &columns),
+                &grid,
+                (&self.flags, p.stripe_gamma),
                 &mut ring,
             );
             if p.big_echoes {
@@ -990,24 +1033,15 @@ impl EvidenceMap {
                 let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
                 let edge =
                     (ceil_usize((ae - a) / (2.0 * ae) * (n - 1) as f64) + 1).min(n.div_ceil(2));
-                let (left, right) = (&arc[..edge], &arc[n - edge..]);
-                for point in left.iter().chain(right) {
-                    if !(point.gamma > 0.0 && point.gamma < p.stripe_gamma) {
-                        continue;
-                    }
-                    let Some((slot, key)) = cell_at(rho, point) else {
-                        continue;
-                    };
-                    if self.flags[slot] & IS_BIG == 0 {
-                        continue;
-                    }
-                    ring.push(RingCell {
-                        slot: slot as u32,
-                        key,
-                        // (free · γ_D) · w.
-                        delta: (point.free * w) as f32,
-                        wide: true,
-                    });
+                for side in [&arc[..edge], &arc[n - edge..]] {
+                    find_free::<true>(
+                        side,
+                        (rho, w),
+                        pose,
+                        &grid,
+                        (&self.flags, p.stripe_gamma),
+                        &mut ring,
+                    );
                 }
             }
             add_free(
