@@ -6,6 +6,8 @@
 //! Each request that the system refuses is reported back, so the caller logs one
 //! warning and carries on without it.
 
+pub mod heap;
+
 pub use ipc_types::rt::{
     LOOP_STACK_PREFAULT_BYTES, lock_memory, minimal_timer_slack, pin_to_cpu, prefault_stack,
     set_fifo, sleep_until,
@@ -113,8 +115,10 @@ pub const THREAD_STACK_BYTES: usize = 1 << 20;
 /// shipped configuration (`hapticd-bench cost --quick`, and `VmRSS` of `hapticd run`
 /// after 6 s), against 23.2 MB with one arena (`MALLOC_ARENA_MAX=1`, the same run), and
 /// the arenas' share moved from day to day with what each thread happened to allocate.
-/// The haptic loop allocates nothing once it runs (a counting allocator proves it), so
-/// it never waits for the one arena's lock; the other threads allocate rarely.
+/// Once the haptic loop runs, its ticks never reach the allocator: our code
+/// allocates nothing there, and the one allocation iceoryx2 makes per publish is
+/// recycled on the loop's thread ([`heap`]; `daemon/tests/tick_alloc.rs` counts both),
+/// so the loop never waits for the one arena's lock; the other threads allocate rarely.
 pub fn one_heap_arena() {
     #[cfg(target_env = "gnu")]
     // SAFETY: plain FFI, no pointers; called while the process has one thread.

@@ -1,17 +1,22 @@
 //! The haptic loop's tick allocates nothing in steady state (SPEC §8.3, §14): a
 //! counting global allocator watches 10,000 ticks, across a reload's cross-fade, stale
-//! input and threats coming and going, turning and fading at the horizon.
+//! input and threats coming and going, turning and fading at the horizon. And the
+//! tick's publish reaches the allocator only where the loop's recycling is off: under
+//! it, as the daemon's binary installs it (`hapticd::rt::heap`), the counter counts what
+//! still reaches the system allocator.
 
 use hapticd::config::{Config, LawKind};
 use hapticd::haptics::tick::{HapticTick, LoopConfig};
+use hapticd::ipc::{Ipc, Preloaned, receive_newest};
 use hapticd::perception::snapshot::Snapshot;
 use hapticd::perception::threat::Threat;
-use hapticd::telemetry::heap_count::{CountingAllocator, heap_ops};
+use hapticd::rt::heap::{Recycle, Recycling};
+use hapticd::telemetry::heap_count::{CountingAllocator, heap_ops, heap_ops_in};
 use ipc_types::force::ForceSample;
 use nalgebra::{Point2, Vector2};
 
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: Recycling<CountingAllocator> = Recycling(CountingAllocator);
 
 const MS: u64 = 1_000_000;
 
@@ -97,4 +102,66 @@ fn the_counter_counts() {
     let v = std::hint::black_box(vec![1u8; 16]);
     drop(v);
     assert!(heap_ops() - before >= 2);
+}
+
+#[test]
+fn the_publish_reaches_the_allocator_only_without_the_loops_recycling() {
+    // A domain of this test's own: nothing else sees its services, and iceoryx2
+    // removes them when the ports and the node drop; only the domain's management
+    // segment stays, and the guard removes it.
+    let domain = format!("tickalloc{}", std::process::id());
+    let _domain = DomainGuard(domain.clone());
+    let ipc = Ipc::open(&format!("{domain}/hapticd"), &domain, "tick-alloc").expect("node");
+    let subscriber = ipc.force_subscriber().expect("subscriber");
+    let mut publisher = Preloaned::new(ipc.force_publisher().expect("publisher"));
+    let mut seq = 0u64;
+    // What the loop does on each tick: send the loaned sample, loan the next.
+    let mut publish = |n: u32| {
+        for _ in 0..n {
+            seq += 1;
+            let sample = ForceSample {
+                seq,
+                ..ForceSample::default()
+            };
+            publisher.send(sample).expect("sent");
+            publisher.prepare();
+        }
+    };
+    publish(100);
+    // iceoryx2 0.10 allocates on each loan (an `Rc` per sample, freed by the send): one
+    // allocation and one free per publish. Should an upgrade stop that, this says so,
+    // and `hapticd::rt::heap` can go.
+    let plain = heap_ops_in(|| publish(1_000));
+    assert!(plain >= 2_000, "{plain} heap operations in 1,000 publishes");
+    // With the loop's recycling on, none reaches the allocator after the first.
+    let recycled = {
+        let _recycling = Recycle::on_this_thread();
+        publish(10);
+        heap_ops_in(|| publish(10_000))
+    };
+    assert_eq!(recycled, 0, "heap operations in 10,000 recycled publishes");
+    // The samples went out: the subscriber holds the last.
+    let last = receive_newest(&subscriber)
+        .expect("receive")
+        .expect("a sample");
+    assert_eq!(last.seq, 100 + 1_000 + 10 + 10_000);
+}
+
+/// Removes what iceoryx2 keeps of a domain after its last node: its management segment
+/// in `/dev/shm`.
+struct DomainGuard(String);
+
+impl Drop for DomainGuard {
+    fn drop(&mut self) {
+        let mine = format!("{}_", self.0);
+        for entry in std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            if entry.file_name().to_string_lossy().starts_with(&mine) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
 }

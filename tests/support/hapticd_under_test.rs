@@ -1,4 +1,8 @@
-//! `hapticd` as the end-to-end tests run it: the same entry point as the shipped binary.
+//! `hapticd` as the end-to-end tests run it: the same entry point and the same global
+//! allocator as the shipped binary.
+
+#[global_allocator]
+static HEAP: hapticd::rt::heap::Recycling = hapticd::rt::heap::Recycling(std::alloc::System);
 
 fn main() -> std::process::ExitCode {
     hapticd::tools::cli::app::main()

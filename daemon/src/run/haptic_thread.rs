@@ -109,6 +109,9 @@ impl HapticThread {
                 "{pending} threads still setting up after {START_PATIENCE:?}; the haptic loop starts anyway"
             ),
         }
+        // From here on, the blocks iceoryx2 allocates and frees on each publish are
+        // recycled on this thread, so no tick reaches the allocator (`rt::heap`).
+        let _recycling = rt::heap::Recycle::on_this_thread();
         let period = self.config.rt.period_ns();
         let mut tick = HapticTick::new(LoopConfig::from_config(&self.config));
         let mut sample = ForceSample::default();
