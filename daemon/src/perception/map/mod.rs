@@ -102,6 +102,7 @@
 mod arcs;
 pub mod clock;
 mod decay;
+mod percent;
 mod slide;
 mod walls;
 
@@ -721,6 +722,8 @@ pub struct EvidenceMap {
     newest_ns: u64,
     /// The platform's cell at the last reading: the window's centre.
     centre: (i32, i32),
+    /// The log-odds as the export's percentages ([`percent`]).
+    percent: percent::Percent,
 }
 
 impl EvidenceMap {
@@ -749,6 +752,7 @@ impl EvidenceMap {
             walls: [None; MAX_SENSORS_IN_RING],
             newest_ns: 0,
             centre: (0, 0),
+            percent: percent::Percent::new(),
         }
     }
 
@@ -1243,7 +1247,8 @@ impl EvidenceMap {
         let n = 2 * half + 1;
         let r = self.params.resolution;
         let (cx, cy) = self.centre;
-        let percent = |l: f32| (100.0 / (1.0 + (-l).exp())).round().clamp(0.0, 100.0) as i8;
+        // round(100 / (1 + e^−l)), from the table.
+        let percent = |l: f32| self.percent.of(l);
         out.stamp_ns = self.newest_ns;
         out.cols = n as u16;
         out.rows = n as u16;
@@ -1255,15 +1260,21 @@ impl EvidenceMap {
         out.pose_heading_rad = platform.rotation.angle() as f32;
         out.occupied_threshold = percent(self.params.occupied_threshold);
         let look = self.decay.look(now_ns);
-        // Row by row (x fastest), each cell's slot found from the window's centre
-        // without a division.
+        // The payload is row by row, x fastest; the storage is the other way round (a
+        // storage row is one x), so the cells are read in the storage's order, one
+        // storage row after the other, and written a payload row apart: the reads run
+        // along the cells (16 bytes each), the writes within the payload's few
+        // kilobytes. Each cell's slot is found from the window's centre without a
+        // division.
         let window = Window::new(self.centre, self.side);
         let (used, rest) = out.cells.split_at_mut((n * n) as usize);
         rest.fill(UNKNOWN);
-        for (row, iy) in used.chunks_exact_mut(n as usize).zip(cy - half..) {
-            for (cell, ix) in row.iter_mut().zip(cx - half..) {
-                let c = &self.cells[window.slot(ix, iy)];
-                *cell = if c.key == key(ix, iy) && c.odds != 0.0 {
+        let n = n as usize;
+        for (jx, ix) in (cx - half..=cx + half).enumerate() {
+            let row = window.wrap(window.home.0, ix - cx) * self.side;
+            for (jy, iy) in (cy - half..=cy + half).enumerate() {
+                let c = &self.cells[row + window.wrap(window.home.1, iy - cy)];
+                used[jy * n + jx] = if c.key == key(ix, iy) && c.odds != 0.0 {
                     percent(c.decayed(look))
                 } else {
                     UNKNOWN
