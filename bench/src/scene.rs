@@ -369,25 +369,7 @@ impl Drop for Scene {
 
 /// Removes what iceoryx2 left of `domain` in `/dev/shm` and `/tmp/iceoryx2`.
 pub fn remove_domain(domain: &str) {
-    let mine = format!("{domain}_");
-    for root in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
-        remove_named(root, &mine);
-    }
-}
-
-fn remove_named(dir: &Path, prefix: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(prefix) {
-            let _ = std::fs::remove_file(&path).or_else(|_| std::fs::remove_dir_all(&path));
-        } else if path.is_dir() {
-            remove_named(&path, prefix);
-        }
-    }
+    hapticd::ipc::remove_domain(domain);
 }
 
 /// A running `hapticd run`, killed when dropped unless it was stopped.

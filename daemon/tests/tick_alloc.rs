@@ -147,21 +147,11 @@ fn the_publish_reaches_the_allocator_only_without_the_loops_recycling() {
     assert_eq!(last.seq, 100 + 1_000 + 10 + 10_000);
 }
 
-/// Removes what iceoryx2 keeps of a domain after its last node: its management segment
-/// in `/dev/shm`.
+/// Removes what iceoryx2 keeps of a domain after its last node.
 struct DomainGuard(String);
 
 impl Drop for DomainGuard {
     fn drop(&mut self) {
-        let mine = format!("{}_", self.0);
-        for entry in std::fs::read_dir("/dev/shm")
-            .into_iter()
-            .flatten()
-            .flatten()
-        {
-            if entry.file_name().to_string_lossy().starts_with(&mine) {
-                let _ = std::fs::remove_file(entry.path());
-            }
-        }
+        hapticd::ipc::remove_domain(&self.0);
     }
 }

@@ -24,6 +24,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::service_name::ServiceNameError;
 use ipc_types::force::ForceSample;
@@ -253,12 +254,37 @@ impl TwistOut {
 pub struct TwistIn {
     subscriber: Sub<TwistSample>,
     listener: Listener<ipc::Service>,
+    /// The service, whose publishers are counted.
+    service: PortFactory<ipc::Service, TwistSample, ()>,
 }
 
+/// How long [`TwistIn::wait`] waits while the service has no publisher: nothing can
+/// arrive then, and a notification wakes it at once; a publisher that connects and
+/// does not notify is found within this. Without it, a reader polling for such
+/// publishers every 5 ms woke 200 times a second for no one (`hapticd-command` on the
+/// simulator, where nothing publishes commands: 0.3 % of a core).
+pub const IDLE_WAIT: std::time::Duration = std::time::Duration::from_millis(250);
+
 impl TwistIn {
-    /// Waits until a publisher notifies or `timeout` passes, then returns the newest
-    /// twist waiting, if any, and whether a notification came. A publisher that does
-    /// not notify is found at the timeout.
+    /// How many publishers the service has now.
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
+    /// The wait for a notification that [`Self::wait`] makes, asked `timeout`: at least
+    /// [`IDLE_WAIT`] while no publisher is connected.
+    pub fn wait_for(&self, timeout: std::time::Duration) -> std::time::Duration {
+        if self.publishers() == 0 {
+            timeout.max(IDLE_WAIT)
+        } else {
+            timeout
+        }
+    }
+
+    /// Waits until a publisher notifies or `timeout` passes ([`Self::wait_for`]: longer
+    /// while there is no publisher), then returns the newest twist waiting, if any, and
+    /// whether a notification came. A publisher that does not notify is found at the
+    /// timeout.
     ///
     /// A wait cut short by a signal is an early wake-up, not an error: Linux ends
     /// such a wait with EINTR after the process was stopped and continued (SIGSTOP or
@@ -269,11 +295,38 @@ impl TwistIn {
         timeout: std::time::Duration,
     ) -> Result<(Option<TwistSample>, bool), IpcError> {
         let mut notified = false;
-        match self.listener.timed_wait(|_| notified = true, timeout) {
+        match self
+            .listener
+            .timed_wait(|_| notified = true, self.wait_for(timeout))
+        {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
             Err(e) => return Err(IpcError::Wait(e)),
         }
         Ok((receive_newest(&self.subscriber)?, notified))
+    }
+}
+
+/// Removes every file and directory that iceoryx2 left of domain `domain` (its name
+/// prefix `<domain>_`) in `/dev/shm` and under `/tmp/iceoryx2`, at any depth: what a
+/// test or benchmark that ran under a domain of its own leaves behind (iceoryx2 keeps a
+/// domain's management segment after its last node). Errors are ignored.
+pub fn remove_domain(domain: &str) {
+    fn remove_named(dir: &std::path::Path, prefix: &str) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            if e.file_name().to_string_lossy().starts_with(prefix) {
+                let _ = std::fs::remove_file(&path).or_else(|_| std::fs::remove_dir_all(&path));
+            } else if path.is_dir() {
+                remove_named(&path, prefix);
+            }
+        }
+    }
+    let mine = format!("{domain}_");
+    for root in ["/dev/shm", "/tmp/iceoryx2"] {
+        remove_named(std::path::Path::new(root), &mine);
     }
 }
 
@@ -697,7 +750,15 @@ impl Ipc {
     /// The reading side of the twist service `which` (`twist` or `command`):
     /// subscriber and listener.
     fn twist_in_of(&self, which: &str, qos: Qos) -> Result<TwistIn, IpcError> {
-        let subscriber = self.subscriber(which, qos)?;
+        let (name, factory) = self.service::<TwistSample>(which, qos)?;
+        let subscriber =
+            factory
+                .subscriber_builder()
+                .create()
+                .map_err(|source| IpcError::Subscriber {
+                    service: name,
+                    source,
+                })?;
         let (service, event) = self.event(which, qos)?;
         let listener = event
             .listener_builder()
@@ -706,6 +767,7 @@ impl Ipc {
         Ok(TwistIn {
             subscriber,
             listener,
+            service: factory,
         })
     }
 
@@ -744,7 +806,8 @@ impl Ipc {
 
 /// Publishes one sample by value: loans shared memory, writes it in place, sends; the
 /// sample goes to every connected subscriber. No system call; iceoryx2 0.10's loan
-/// allocates one small reference count on the heap (SPEC §8.3 exempts the publish).
+/// allocates one small reference count on the heap (SPEC §8.3 exempts the publish;
+/// the haptic loop's thread recycles it, [`crate::rt::heap`]).
 pub fn publish<T: Debug + ZeroCopySend + Copy>(
     publisher: &Pub<T>,
     value: T,
@@ -772,6 +835,41 @@ pub fn receive_newest<T: Debug + ZeroCopySend + Copy>(
 mod tests {
     use super::remove_empty_node_dirs;
     use std::time::{Duration, SystemTime};
+
+    #[test]
+    fn a_twist_reader_waits_long_only_while_no_one_publishes() {
+        // A domain of this test's own, removed at the end.
+        struct Domain(String);
+        impl Drop for Domain {
+            fn drop(&mut self) {
+                super::remove_domain(&self.0);
+            }
+        }
+        let domain = Domain(format!("twistidle{}", std::process::id()));
+        let ipc = super::Ipc::open(&format!("{}/hapticd", domain.0), &domain.0, "twist-idle")
+            .expect("node");
+        let input = ipc.command_in().expect("reader");
+        let fallback = Duration::from_millis(5);
+        assert_eq!(input.publishers(), 0);
+        assert_eq!(input.wait_for(fallback), super::IDLE_WAIT);
+        assert_eq!(
+            input.wait_for(Duration::from_secs(1)),
+            Duration::from_secs(1)
+        );
+        let out = ipc.command_out().expect("publisher");
+        assert_eq!(input.publishers(), 1);
+        assert_eq!(input.wait_for(fallback), fallback);
+        // Published without a notification: found when the (short) wait ends.
+        let twist = ipc_types::twist::TwistSample {
+            vx_mps: 0.3,
+            ..Default::default()
+        };
+        super::publish(&out.publisher, twist).expect("published");
+        let (got, notified) = input.wait(fallback).expect("waited");
+        assert_eq!((got.map(|t| t.vx_mps), notified), (Some(0.3), false));
+        drop(out);
+        assert_eq!(input.publishers(), 0);
+    }
 
     /// Sets a path's modification time `ago` in the past.
     fn age(path: &std::path::Path, ago: Duration) {

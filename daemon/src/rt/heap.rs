@@ -1,5 +1,6 @@
 //! A recycling layer over the global allocator, so the haptic loop's tick makes no heap
-//! call (SPEC §8.3: no allocation on the 1 kHz tick).
+//! call at all. SPEC §8.3 allows the tick no allocation but the publish's own; this
+//! takes even that one off it.
 //!
 //! Our own tick allocates nothing (`daemon/tests/tick_alloc.rs`), but iceoryx2 0.10 does
 //! on every publish: each loan wraps its chunk's bookkeeping in a new `Rc`

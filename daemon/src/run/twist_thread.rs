@@ -4,7 +4,11 @@
 //! A base controller that notifies the event service of the same name after each
 //! sample (as [`crate::ipc::TwistOut`] does) wakes it at once; one that only publishes
 //! is found within [`FALLBACK`], so any iceoryx2 publisher works. Once twists come with
-//! notifications the thread looks without one only every [`NOTIFIED_FALLBACK`].
+//! notifications the thread looks without one only every [`NOTIFIED_FALLBACK`]. While
+//! the service has no publisher at all (`<prefix>/command` on the simulator, where
+//! nothing publishes commands) it waits [`crate::ipc::IDLE_WAIT`], since nothing can
+//! come but a notification: a publisher that connects and does not notify is found
+//! within that.
 //!
 //! Every twist passes [`TwistLimits`] here, where it enters (issue 11, item 8): a
 //! refused one is counted in `twists_refused`, logged once per run of refusals, and
