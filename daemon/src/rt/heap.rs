@@ -154,13 +154,6 @@ impl Recycle {
             _thread: std::marker::PhantomData,
         }
     }
-
-    /// How many blocks the calling thread keeps now.
-    pub fn kept() -> usize {
-        BLOCKS
-            .try_with(|b| b.get().iter().filter(|k| !k.ptr.is_null()).count())
-            .unwrap_or(0)
-    }
 }
 
 impl Drop for Recycle {

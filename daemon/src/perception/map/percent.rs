@@ -3,8 +3,8 @@
 //!
 //! The export turns every known cell of the window into a percentage five times a
 //! second, and the `exp` and the `round` (a libm call on the baseline x86-64 target)
-//! were a sixth of the perception thread's time in `hapticd run` (`perf record -t` of
-//! it). The percentage is a step function of the log-odds with 101 steps, and no step
+//! were an eighth of the perception thread's time in `hapticd run` (12 % of the samples
+//! of `perf record -t` of it, with the export's own loop). The percentage is a step function of the log-odds with 101 steps, and no step
 //! is narrower than 0.04 in log-odds (where p(1 − p) is largest, at p = ½: a step of
 //! 0.01 in p is 0.01 / ¼ in l). So the log-odds in [−[`SPAN`], [`SPAN`]] are cut into
 //! buckets of 1/[`PER_UNIT`] (narrower than any step): each holds at most one step,
@@ -26,11 +26,14 @@ pub fn formula(l: f32) -> i8 {
     (100.0 / (1.0 + (-l).exp())).round().clamp(0.0, 100.0) as i8
 }
 
-/// The table (see the module).
+/// The first value of bucket `i`: exact in `f32` (a multiple of 1/64 near 0).
+fn start(i: usize) -> f32 {
+    -SPAN + i as f32 / PER_UNIT
+}
+
+/// The table (see the module); bucket `i` starts at [`start`]`(i)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Percent {
-    /// Each bucket's first value.
-    starts: Vec<f32>,
     /// The percentage at each bucket's start.
     base: Vec<i8>,
     /// The first value of each bucket with one more, or infinity where the bucket has
@@ -62,9 +65,7 @@ impl Percent {
     /// The table (1,024 buckets; built once per map).
     pub fn new() -> Self {
         let n = (2.0 * SPAN * PER_UNIT) as usize;
-        let start = |i: usize| -SPAN + i as f32 / PER_UNIT;
         let mut table = Self {
-            starts: Vec::with_capacity(n),
             base: Vec::with_capacity(n),
             step: Vec::with_capacity(n),
         };
@@ -89,7 +90,6 @@ impl Percent {
                 }
                 value(hi)
             };
-            table.starts.push(from);
             table.base.push(base);
             table.step.push(step);
         }
@@ -102,12 +102,12 @@ impl Percent {
         if !(-SPAN..SPAN).contains(&l) {
             return formula(l);
         }
-        let last = self.starts.len() - 1;
+        let last = self.base.len() - 1;
         // The bucket from the arithmetic, then set right where it rounded across an edge.
         let mut i = (((l + SPAN) * PER_UNIT) as usize).min(last);
-        if l < self.starts[i] {
+        if l < start(i) {
             i -= 1;
-        } else if i < last && l >= self.starts[i + 1] {
+        } else if i < last && l >= start(i + 1) {
             i += 1;
         }
         self.base[i] + i8::from(l >= self.step[i])
@@ -130,8 +130,8 @@ mod tests {
         let check = |l: f32| assert_eq!(t.of(l), formula(l), "l = {l:e} ({:#x})", l.to_bits());
         // Every value within 3,000 of each bucket's start and of each step, where a
         // rounding or an off-by-one would show.
-        for (&start, &step) in t.starts.iter().zip(&t.step) {
-            for edge in [start, step].into_iter().filter(|e| e.is_finite()) {
+        for (i, &step) in t.step.iter().enumerate() {
+            for edge in [start(i), step].into_iter().filter(|e| e.is_finite()) {
                 for d in -3_000..=3_000 {
                     check(value(key(edge) + d));
                 }
