@@ -407,7 +407,8 @@ fn the_sdk_receives_each_sonars_range() {
     let _twist = TwistSource::start(&rig.scene.prefix, &rig.scene.domain, 0.0, 0.0, 0.0);
     let sub = Peer::start(&["range", &rig.port.to_string(), "120"]);
     let got = sub.rest();
-    assert_eq!(got.len(), 120, "{got:?}");
+    // At least 120, and on until every sonar has published one (`peer.py`'s `range_`).
+    assert!(got.len() >= 120, "{got:?}");
     let mut seen = [false; 13];
     for m in &got {
         let topic = m["topic"].as_str().unwrap();
@@ -828,7 +829,7 @@ fn routers_of_the_zenoh_versions_jazzy_shipped_carry_the_topics() {
         );
         let _twist = TwistSource::start(&rig.scene.prefix, &rig.scene.domain, 0.0, 0.0, 0.0);
         let got = Peer::start(&["range", &rig.port.to_string(), "24"]).rest();
-        assert_eq!(got.len(), 24, "zenoh {version} router: {got:?}");
+        assert!(got.len() >= 24, "zenoh {version} router: {got:?}");
         let out = peer_output(&["graph", &rig.port.to_string()], "");
         assert!(
             out.contains("\"name\": \"hapticd\""),

@@ -202,10 +202,17 @@ def range_(port, n):
     done = threading.Event()
     lock = threading.Lock()
 
+    # Every topic's subscription is declared on its own, so the first ones may deliver
+    # many messages before the last is matched: take at least n, and go on until each
+    # topic has delivered one (at most 20 n in all, so a topic that never comes fails
+    # with a readable list).
+    seen = set()
+
     def on(topic):
         def f(m):
             with lock:
-                if len(got) < n:
+                if not done.is_set() and len(got) < 20 * n:
+                    seen.add(topic)
                     got.append({
                         "topic": topic, "frame_id": m.header.frame_id, "stamp": m.header.stamp.sec,
                         "radiation_type": m.radiation_type, "field_of_view": m.field_of_view,
@@ -214,7 +221,7 @@ def range_(port, n):
                             "inf" if m.range == math.inf else "-inf" if m.range == -math.inf else m.range),
                         "variance": m.variance,
                     })
-                if len(got) >= n:
+                if len(got) >= n and len(seen) == 12:
                     done.set()
         return f
 
