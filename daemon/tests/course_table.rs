@@ -96,7 +96,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (84, 176),
+        (86, 176),
         "update the README's account"
     );
     let hit: Vec<&str> = shipped

@@ -62,6 +62,21 @@ pub struct MapConfig {
     /// and adds free evidence to it (weighted by pattern D's γ). A cell raised from
     /// near an axis, where a thin post is heard, is not big, and the stripe leaves it.
     pub big_echoes: bool,
+    /// Whether an occupied cell is cleared only by looks along about the way it was
+    /// heard. A smooth surface echoes only where its normal from the sensor lies in the
+    /// beam, so a cone that meets it more obliquely hears nothing and would clear a wall
+    /// it passes through (Konolige's MURIEL, 1997). A cell keeps the direction of the
+    /// look that last raised it; free evidence from a look more than pattern D's
+    /// half-angle (`sonar.half_angle_d_deg`) away from it does not reach it while it is
+    /// occupied (`perception/map/mod.rs`).
+    pub specular: bool,
+    /// Whether the unknown points of an echo's arc are checked against the other
+    /// sensors' current readings. A point θ off the echo's axis can only have echoed
+    /// from a target whose beam pattern reaches θ, and that target is heard by any
+    /// sensor that sees the point at most θ off its own axis and no farther away; if
+    /// such a sensor's reading is longer than that, by the band, the point is not
+    /// judged as an unknown point of the arc (`perception/map/lookouts.rs`).
+    pub cross_check: bool,
     /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
     pub reliable_range: f64,
     /// Range at which a reading's evidence has fallen to half its weight (m): far echoes
@@ -109,6 +124,8 @@ impl Default for MapConfig {
             band: 0.1,
             conflict: 4.0,
             big_echoes: true,
+            specular: true,
+            cross_check: true,
             reliable_range: 4.0,
             range_half_weight: 4.0,
             clock_window: 2.0,

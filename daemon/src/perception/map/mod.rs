@@ -49,6 +49,23 @@
 //! evidence and are not judged as unknown arc points ([`walls`]): in a corridor, the
 //! front sensors' arcs no longer cross the path ahead, standing or driving.
 //!
+//! A smooth surface echoes only where its normal from the sensor lies in the beam
+//! (SPEC §11.1), so a cone that meets it obliquely hears nothing through it, and its
+//! free evidence would clear a wall the map had heard squarely. With `specular`, a
+//! cell keeps the direction of the look that last raised it (its facing, in 256ths of
+//! a turn), and while it is occupied, free evidence from a look more than pattern D's
+//! half-angle away from that direction passes it by, as in Konolige's MURIEL (1997):
+//! a look along about the same direction would have heard it, one from the side says
+//! nothing of it.
+//!
+//! An unknown point of an echo's arc θ off the axis can only have echoed from a target
+//! whose pattern reaches θ, which any sensor that sees it at most θ off its own axis,
+//! and no farther away, would hear too. With `cross_check`, such a point that another
+//! sensor's current reading looked past, short of its range by the band, is not
+//! judged as an unknown arc point ([`lookouts`]): the ends of an arc, which curl back
+//! beside the platform where no cone's free evidence reaches well, no longer stand on
+//! a turn's path while the neighbour that looks straight through them reads far.
+//!
 //! An echo whose whole arc the map holds free contradicts it: something has moved in
 //! (someone stepped in front, or a thin post first heard near an axis), and it is
 //! somewhere on the arc. The band's free cells are then taken back to unknown before
@@ -102,6 +119,7 @@
 mod arcs;
 pub mod clock;
 mod decay;
+mod lookouts;
 mod percent;
 mod slide;
 mod walls;
@@ -114,11 +132,21 @@ use arcs::{Arcs, Evidence, SweepPoint};
 use decay::{Decay, Look};
 use nalgebra::{Isometry2, Point2};
 
-/// The reading tags run over the 24 bits of [`Cell::mark`] above its low byte, the
-/// sensor; when they wrap, every cell's tag is cleared, so a tag never meets its old
-/// self.
+/// [`Cell::mark`]'s low byte: the sensor and [`BIG`].
 const SENSOR_BITS: u32 = 8;
-const TAG_MASK: u32 = u32::MAX >> SENSOR_BITS;
+/// The reading tags run over the 16 bits of [`Cell::mark`] above its two low bytes
+/// (the sensor's and the facing's, [`FACING_SHIFT`]); when they wrap, every cell's tag
+/// is cleared, so a tag never meets its old self (every 65,535 readings: nine minutes
+/// at the firmware's 120 readings a second).
+const TAG_SHIFT: u32 = 16;
+const TAG_MASK: u32 = u32::MAX >> TAG_SHIFT;
+/// [`Cell::mark`]'s second byte: the direction, in 256ths of a turn of the odometry
+/// frame, along which the reading that last raised the cell looked at it.
+const FACING_SHIFT: u32 = SENSOR_BITS;
+/// The sensor, [`BIG`] and the facing: what a reading's free evidence keeps of a mark.
+const KEPT: u32 = (1 << TAG_SHIFT) - 1;
+/// 256ths of a turn per radian.
+const FACING_PER_RADIAN: f64 = 256.0 / std::f64::consts::TAU;
 
 /// The bit of [`Cell::mark`] that says an echo heard from the wide stripe once raised
 /// the cell: what is there is big, so a reading whose wide stripe looks past it clears
@@ -146,8 +174,9 @@ struct Cell {
     /// the side, and the key the rest.
     key: u32,
     /// The tag of the reading that last touched the cell (so one reading counts once
-    /// per cell) above the low byte: the sensor whose reading last raised it (bits 0–6)
-    /// and [`BIG`] (bit 7).
+    /// per cell) in the high 16 bits ([`TAG_SHIFT`]); the facing of the look that last
+    /// raised it in bits 8–15 ([`FACING_SHIFT`]); the sensor whose reading last raised
+    /// it (bits 0–6) and [`BIG`] (bit 7).
     mark: u32,
 }
 
@@ -261,6 +290,12 @@ struct Params {
     /// echo's cone with a smaller positive one lies in the stripe.
     big_echoes: bool,
     stripe_gamma: f64,
+    /// How far (in 256ths of a turn) a look may be from the way an occupied cell was
+    /// heard for its free evidence to count there; 255 for every look.
+    specular: u8,
+    /// Whether an arc's unknown points that another sensor looked past are left out
+    /// ([`lookouts`]).
+    cross_check: bool,
     min_range: f64,
     stale_after_ns: u64,
     rank: RankBy,
@@ -295,6 +330,13 @@ impl Params {
                 let u = s.half_angle(s.pattern) / s.half_angle_d_deg.to_radians();
                 1.0 - u * u
             },
+            // 255 (more than any two facings are apart, 128): every look clears.
+            specular: if m.specular {
+                (s.half_angle_d_deg.to_radians() * FACING_PER_RADIAN) as u8
+            } else {
+                u8::MAX
+            },
+            cross_check: m.cross_check,
             min_range: s.min_range,
             stale_after_ns: crate::time::secs_to_ns(config.perception.stale_after),
             rank: config.collision.rank,
@@ -388,6 +430,8 @@ struct RingCell {
     /// The point lies in the wide stripe: on the band, its echo marks the cell
     /// [`BIG`]; inside the cone, its free evidence goes only to a big cell.
     wide: bool,
+    /// The direction the sensor looks at the point along ([`FACING_SHIFT`]).
+    facing: u8,
 }
 
 /// How a point on a reading's band takes its evidence.
@@ -544,7 +588,7 @@ fn update_ring(
                 ..UNSEEN
             }
         };
-        if held.mark >> SENSOR_BITS == tag {
+        if held.mark >> TAG_SHIFT == tag {
             continue;
         }
         let Some((odds, mark)) = evidence(point, held) else {
@@ -599,14 +643,49 @@ fn add_band(
             }
             None => point.delta,
         };
-        let mark = tag << SENSOR_BITS
+        let mark = tag << TAG_SHIFT
             | if delta > 0.0 {
-                u32::from(sensor) | if point.wide { BIG } else { held.mark & BIG }
+                u32::from(point.facing) << FACING_SHIFT
+                    | u32::from(sensor)
+                    | if point.wide { BIG } else { held.mark & BIG }
             } else {
-                held.mark & (BIG | (BIG - 1))
+                held.mark & KEPT
             };
         Some((clamp_log_odds(decayed + delta, p.min, p.max), mark))
     });
+}
+
+/// The facings of an arc's points from its `from`th on, in 256ths of a turn as 8.24
+/// fixed point (so a whole turn is 2³², and adding wraps as the angle does): the first's
+/// and the step to the next, for an arc of `n` points over a cone of half-angle `a`
+/// of a sensor heading `heading` (in 256ths of a turn, at least `a`'s, so the first
+/// is not negative).
+fn facings(heading: f64, a: f64, n: usize, from: usize) -> (u32, u32) {
+    let step = 2.0 * a / (n - 1) as f64 * FACING_PER_RADIAN;
+    let first = heading - a * FACING_PER_RADIAN + step * from as f64;
+    let fixed = |x: f64| (x * (1u64 << 24) as f64) as u64 as u32;
+    (fixed(first), fixed(step))
+}
+
+/// The facing (in 256ths of a turn) of a look from `from`, a sensor's position in the
+/// odometry frame in cells, at the centre of the world cell of [`key`] `key`, which
+/// lies within 32,767 cells of it.
+fn facing_of(key: u32, from: (f64, f64)) -> u8 {
+    let base = (floor_i32(from.0), floor_i32(from.1));
+    // The key holds the low 16 bits of each index: the difference from the sensor's
+    // cell, taken in 16 bits, is the whole of it.
+    let dx = f64::from((key as u16).wrapping_sub(base.0 as u16) as i16) + 0.5
+        - (from.0 - f64::from(base.0));
+    let dy = f64::from(((key >> 16) as u16).wrapping_sub(base.1 as u16) as i16) + 0.5
+        - (from.1 - f64::from(base.1));
+    (dy.atan2(dx) * FACING_PER_RADIAN + 1024.0) as i32 as u8
+}
+
+/// How far apart (in 256ths of a turn, at most 128) `facing` is from the facing in
+/// `mark`.
+#[inline(always)]
+fn apart(facing: u8, mark: u32) -> u8 {
+    (facing.wrapping_sub((mark >> FACING_SHIFT) as u8) as i8).unsigned_abs()
 }
 
 /// Finds the cells of one free ring's points, in the order of `arc`: the ring at
@@ -650,6 +729,8 @@ fn find_free<const STRIPE: bool>(
             // (free · γ) · w, as it always was (γ_D in the stripe).
             delta: (point.free * w) as f32,
             wide: STRIPE,
+            // Found only where it is needed, by [`add_free`].
+            facing: 0,
         });
         found += 1;
     }
@@ -664,7 +745,7 @@ fn find_free<const STRIPE: bool>(
 #[inline(never)]
 fn add_free(
     ring: &[RingCell],
-    tag: u32,
+    (tag, from): (u32, (f64, f64)),
     (weight, look): (f32, Look),
     p: &Params,
     cells_and_flags: (&mut [Cell], &mut [u8]),
@@ -674,9 +755,20 @@ fn add_free(
         if point.wide && held.mark & BIG == 0 {
             return None;
         }
-        let odds = clamp_log_odds(held.decayed(look) + point.delta, p.min, p.max);
-        // Free evidence keeps the sensor and the bigness ([`add_band`]'s `delta ≤ 0` case).
-        Some((odds, tag << SENSOR_BITS | held.mark & (BIG | (BIG - 1))))
+        let decayed = held.decayed(look);
+        // An obstacle seen from too far off the way it was heard: a smooth surface
+        // there would not have echoed, so this look says nothing of it. (The look's
+        // facing is found only here: few free points meet an occupied cell.)
+        if decayed >= p.occupied_threshold
+            && p.specular < u8::MAX
+            && apart(facing_of(point.key, from), held.mark) > p.specular
+        {
+            return None;
+        }
+        let odds = clamp_log_odds(decayed + point.delta, p.min, p.max);
+        // Free evidence keeps the sensor, the bigness and the facing ([`add_band`]'s
+        // `delta ≤ 0` case).
+        Some((odds, tag << TAG_SHIFT | held.mark & KEPT))
     });
 }
 
@@ -902,7 +994,7 @@ impl EvidenceMap {
         self.tag = (self.tag + 1) & TAG_MASK;
         if self.tag == 0 {
             for c in &mut self.cells {
-                c.mark &= !(TAG_MASK << SENSOR_BITS);
+                c.mark &= !(TAG_MASK << TAG_SHIFT);
             }
             self.tag = 1;
         }
@@ -963,13 +1055,24 @@ impl EvidenceMap {
             |rho: f64, point: &SweepPoint| pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
         let mut ring = std::mem::take(&mut self.ring);
         ring.clear();
+        // The sensor's heading in 256ths of a turn, whole turns ahead so that no point's
+        // facing is negative ([`facings`]).
+        let facing = pose.rotation.angle() * FACING_PER_RADIAN + 1024.0;
+        // The sensor's position in cells, whence [`add_free`] finds a look's facing.
+        let sensor_cells = (
+            pose.translation.x * p.per_metre,
+            pose.translation.y * p.per_metre,
+        );
         let resolve = p.conflict != Conflict::Off;
         let mut peak = f32::NEG_INFINITY;
         let mut rho = end;
         while rho > 0.0 && rho >= occupied_from {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
             let n = arc_points(ae, rho, step);
+            let (mut at_facing, facing_step) = facings(facing, ae, n, 0);
             for point in echo_arcs.sweep_or(n, evidence_of(&p), &mut spare) {
+                let point_facing = (at_facing >> 24) as u8;
+                at_facing = at_facing.wrapping_add(facing_step);
                 let q = at(rho, point);
                 let Some((slot, key)) = grid.cell(q) else {
                     continue;
@@ -999,6 +1102,7 @@ impl EvidenceMap {
                         // (occupied · γ · γ) · w, as it always was.
                         delta: (point.occupied * w) as f32,
                         wide: p.big_echoes && point.gamma < p.stripe_gamma,
+                        facing: point_facing,
                     });
                 }
             }
@@ -1050,7 +1154,7 @@ impl EvidenceMap {
             }
             add_free(
                 &ring,
-                self.tag,
+                (self.tag, sensor_cells),
                 (weight, look),
                 &self.params,
                 (&mut self.cells, &mut self.flags),
@@ -1102,7 +1206,8 @@ impl EvidenceMap {
         let mut per_sensor: [Option<Candidate>; MAX_SENSORS_IN_RING] = [None; MAX_SENSORS_IN_RING];
         // A point of the odometry frame heard by `sensor`: kept if in the path and the
         // sensor's worst so far.
-        let mut consider = |q: Point2<f64>, sensor: u8| {
+        // `excluded` is asked last, only of a point that would be the sensor's worst.
+        let mut consider = |q: Point2<f64>, sensor: u8, excluded: &dyn Fn() -> bool| {
             let point = to_base * q;
             let assessment = path.assess(point);
             if !assessment.in_path {
@@ -1114,7 +1219,7 @@ impl EvidenceMap {
             else {
                 return;
             };
-            if slot.is_none_or(|b| outranks(&assessment, &b.assessment, p.rank)) {
+            if slot.is_none_or(|b| outranks(&assessment, &b.assessment, p.rank)) && !excluded() {
                 *slot = Some(Candidate {
                     point,
                     assessment,
@@ -1180,13 +1285,19 @@ impl EvidenceMap {
                         continue;
                     }
                     let q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
-                    consider(q, c.sensor());
+                    consider(q, c.sensor(), &|| false);
                 }
             }
         }
         // Unknown points on the current readings' arcs.
         let window = Window::new(self.centre, self.side);
         let latest = self.latest;
+        let looks = lookouts::current(
+            &latest,
+            now_ns,
+            p.stale_after_ns,
+            (p.reliable_range, p.band),
+        );
         for (i, placed) in latest.iter().enumerate() {
             let Some(pl) = *placed else { continue };
             if now_ns.saturating_sub(pl.stamp_ns) > p.stale_after_ns
@@ -1213,7 +1324,10 @@ impl EvidenceMap {
                 {
                     continue;
                 }
-                consider(q, i as u8 + 1);
+                // Not where another sensor looked past ([`lookouts`]).
+                consider(q, i as u8 + 1, &|| {
+                    p.cross_check && lookouts::any_looked_past(&looks, i, q, c, pl.range_m)
+                });
             }
         }
         out.clear();
@@ -1286,7 +1400,10 @@ impl EvidenceMap {
 
 #[cfg(test)]
 mod tests {
-    use super::{EvidenceMap, RAISED, ceil_usize, clamp_log_odds, floor_i32};
+    use super::{
+        EvidenceMap, FACING_PER_RADIAN, RAISED, apart, ceil_usize, clamp_log_odds, facing_of,
+        facings, floor_i32, key,
+    };
     use crate::config::Config;
     use nalgebra::{Isometry2, Point2};
 
@@ -1484,6 +1601,101 @@ mod tests {
         // One sensor alone names a wall for every axis, and explains nothing.
         let axis = run(0.05, false);
         assert!(axis >= occupied, "{axis}");
+    }
+
+    #[test]
+    fn a_wall_heard_squarely_is_not_cleared_by_a_look_from_the_side() {
+        // A wall across sensor 1's beam at 1.02 m, heard five times: occupied, heard
+        // along +x. Then sensor 2 looks through that cell 60° away from +x, twenty
+        // times, and reads nothing: a smooth wall there would not have echoed to it.
+        let occupied = Config::default().perception.map.occupied_threshold as f32;
+        let wall = Point2::new(1.02, 0.0);
+        let run = |specular: bool, side_deg: f64| {
+            let mut config = Config::default();
+            config.perception.map.specular = specular;
+            let mut m = EvidenceMap::new(&config);
+            hear_post(&mut m);
+            assert!(m.log_odds(wall, 400 * MS) >= occupied);
+            // From 1.04 m away, looking at the wall's cell along `side_deg`.
+            let (s, c) = side_deg.to_radians().sin_cos();
+            let from = wall - nalgebra::Vector2::new(1.04 * c, 1.04 * s);
+            let look = Isometry2::new(from.coords, side_deg.to_radians());
+            let mut t = 500 * MS;
+            for _ in 0..20 {
+                m.insert(2, 6.0, t, &look, Point2::origin(), 0.0);
+                t += 100 * MS;
+            }
+            m.log_odds(wall, t)
+        };
+        // From the side, it stands (fading only with its decay).
+        let kept = run(true, 60.0);
+        assert!(kept >= occupied, "{kept}");
+        // Every look clears, as the inverse sonar model alone has it.
+        let cleared = run(false, 60.0);
+        assert!(cleared < 0.0, "{cleared}");
+        // A look along about the way it was heard clears it.
+        let cleared = run(true, 20.0);
+        assert!(cleared < 0.0, "{cleared}");
+    }
+
+    #[test]
+    fn a_facing_is_the_direction_of_the_look_in_256ths_of_a_turn_across_the_keys_wrap() {
+        // A sensor 40,000 cells out, past the keys' 16 bits, at a cell's corner and
+        // inside one; the look at each cell around it, against atan2 of its centre.
+        for from in [
+            (40_000.0f64, -70_000.0f64),
+            (40_000.3, -70_000.8),
+            (-3.5, 2.25),
+        ] {
+            for (dx, dy) in [(5, 0), (0, 5), (-5, 1), (3, -4), (-7, -7), (120, 33)] {
+                let (ix, iy) = (from.0.floor() as i32 + dx, from.1.floor() as i32 + dy);
+                let want = (f64::from(iy) + 0.5 - from.1).atan2(f64::from(ix) + 0.5 - from.0);
+                let got = facing_of(key(ix, iy), from);
+                let want = ((want * FACING_PER_RADIAN + 1024.0) as i32 as u8, 0u32);
+                assert!(
+                    apart(got, u32::from(want.0) << 8) <= 1,
+                    "{from:?} {dx} {dy}: {got} {want:?}"
+                );
+            }
+        }
+        // An arc's facings: its first point is `a` before the heading, its last `a`
+        // after, wrapping past a whole turn.
+        let a = 40f64.to_radians();
+        let heading = 1024.0 + 250.0;
+        let (first, step) = facings(heading, a, 9, 0);
+        let last = first.wrapping_add(8 * step);
+        let units = |f: u32| f64::from(f) / f64::from(1u32 << 24);
+        assert!((units(first) - (250.0 - 40.0 / 360.0 * 256.0)).abs() < 1e-6);
+        assert!((units(last) - (250.0 + 40.0 / 360.0 * 256.0 - 256.0)).abs() < 1e-6);
+        let (fifth, _) = facings(heading, a, 9, 4);
+        assert!((units(fifth) - 250.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_arc_point_another_sensor_looked_past_is_not_the_threat() {
+        // Sensor 7 at the front left corner, its axis 36° to the left, hears something
+        // 0.6 m away: the right end of its arc, 36°–40° off the axis, lies just ahead of
+        // the corner, in the path, and is unknown. Sensor 8, 50 ms before, looked 31°–33°
+        // off its own axis through that part of the arc, nearer than 0.6 m, and read 3 m:
+        // whatever echoed 36° off sensor 7's axis would have been heard by it.
+        let run = |cross_check: bool| {
+            let mut config = Config::default();
+            config.perception.map.cross_check = cross_check;
+            config.perception.map.wall_tolerance = 0.0;
+            let mut m = EvidenceMap::new(&config);
+            let corner = Isometry2::new(nalgebra::Vector2::new(0.29, 0.28), 36f64.to_radians());
+            let beside = Isometry2::new(nalgebra::Vector2::new(0.5, -0.1), 10f64.to_radians());
+            m.insert(8, 3.0, 0, &beside, Point2::origin(), 0.0);
+            m.insert(7, 0.6, 50 * MS, &corner, Point2::origin(), 0.0);
+            threat_ahead(&mut m, 60 * MS)
+        };
+        let judged = run(false).expect("the arc's end is in the path");
+        assert_eq!(judged.sensor, 7, "{judged:?}");
+        assert!(
+            judged.point.y <= 0.283 && judged.point.x < 0.9,
+            "{judged:?}"
+        );
+        assert!(run(true).is_none(), "{:?}", run(true));
     }
 
     #[test]
