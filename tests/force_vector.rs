@@ -10,10 +10,11 @@
 //!
 //! It runs two worlds. The corridor is where the issue saw the vector drop to zero in one
 //! tick; it now seldom pushes there (its side walls are no longer threats), so it is
-//! read for a few seconds of steady driving. The turn in place beside a box swings the
-//! rear corners through the box and out again every turn, so threats end at full force
-//! there, and it is read until several have ended and their fade-outs were followed
-//! sample by sample.
+//! read for a few seconds of steady driving. The turn in place beside a box, with the
+//! map's `specular` and `cross_check` rules off, gives threats that end at full force
+//! one after another, and it is read until several have ended and their fade-outs were
+//! followed sample by sample. (With the rules on, the shipped map stops the turn before
+//! the box and holds it there until the lap ends.)
 
 mod support;
 
@@ -102,8 +103,14 @@ fn check_pair(a: &ForceSample, b: &ForceSample, seen: &mut Seen) {
     seen.strongest = seen.strongest.max(m);
 }
 
-/// Runs the shipped configuration on `scenario` and reads its force until `enough`.
-fn drive(tag: &str, scenario: &str, enough: impl Fn(&Seen) -> bool) -> Seen {
+/// Runs the shipped configuration on `scenario`, with each `(from, to)` of `changes`
+/// replaced in its text, and reads its force until `enough`.
+fn drive(
+    tag: &str,
+    scenario: &str,
+    changes: &[(&str, &str)],
+    enough: impl Fn(&Seen) -> bool,
+) -> Seen {
     let scene = Scene::new(tag);
     let shipped =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../config.toml")).unwrap();
@@ -114,7 +121,7 @@ fn drive(tag: &str, scenario: &str, enough: impl Fn(&Seen) -> bool) -> Seen {
         );
     }
     assert!(shipped.contains("scenario = \"corridor\""));
-    let text = shipped
+    let mut text = shipped
         .replace(
             "prefix = \"hapticd\"",
             &format!("prefix = \"{}\"", scene.prefix),
@@ -124,6 +131,10 @@ fn drive(tag: &str, scenario: &str, enough: impl Fn(&Seen) -> bool) -> Seen {
             "scenario = \"corridor\"",
             &format!("scenario = \"{scenario}\""),
         );
+    for (from, to) in changes {
+        assert!(text.contains(from), "the shipped config has no {from}");
+        text = text.replace(from, to);
+    }
     let config = scene.dir.join("shipped.toml");
     std::fs::write(&config, text).unwrap();
     let daemon = scene.daemon(&config, &[]);
@@ -162,9 +173,17 @@ fn drive(tag: &str, scenario: &str, enough: impl Fn(&Seen) -> bool) -> Seen {
 #[test]
 fn a_driver_reading_the_force_sees_a_continuous_vector() {
     // The issue's world: steady driving down the clear corridor, every pair checked.
-    drive("fvec", "corridor", |_| true);
-    // Threats that end at full force: the vector fades along its last direction.
-    let seen = drive("fvsp", "spin_beside_box", |s| {
+    drive("fvec", "corridor", &[], |_| true);
+    // Threats that end at full force: the vector fades along its last direction. The
+    // shipped map stops this turn before the box and holds it there, so its threat ends
+    // only with a lap (every 30 s). Without its `specular` and `cross_check` rules, as
+    // the map was before them, the turn's threats end one after another (three within
+    // 33 s); the force is shaped by the same tick either way.
+    let earlier = [
+        ("specular = true ", "specular = false"),
+        ("cross_check = true ", "cross_check = false"),
+    ];
+    let seen = drive("fvsp", "spin_beside_box", &earlier, |s| {
         s.fades >= FADES && s.fading_pairs >= FADING_PAIRS
     });
     assert!(seen.strongest > 0.5, "{seen:?}");
