@@ -177,8 +177,8 @@ fn a_driver_reading_the_force_sees_a_continuous_vector() {
     // Threats that end at full force: the vector fades along its last direction. The
     // shipped map stops this turn before the box and holds it there, so its threat ends
     // only with a lap (every 30 s). Without its `specular` and `cross_check` rules, as
-    // the map was before them, the turn's threats end one after another (three within
-    // 33 s); the force is shaped by the same tick either way.
+    // the map was before them, the turn's threats end one after another (the whole test
+    // then passes in 33 s); the force is shaped by the same tick either way.
     let earlier = [
         ("specular = true ", "specular = false"),
         ("cross_check = true ", "cross_check = false"),

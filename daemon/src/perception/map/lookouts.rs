@@ -15,7 +15,7 @@
 //! corners, where no cone's free evidence ever reaches well (γ falls to 0 at the free
 //! cone's edge): a wall heard squarely 0.43 m away by a corner sensor put its arc's end
 //! 6 cm off the platform's side, on the path of a turn in place, while the neighbour
-//! sensor that looked straight through that spot read 0.77 m (`spin_beside_box`).
+//! sensor that looked straight through that spot read 30 in, 0.76 m (`spin_beside_box`).
 //!
 //! Only the arc's unknown points are judged this way, at the time the threat is
 //! judged, and only against the readings the arc itself is judged with (within

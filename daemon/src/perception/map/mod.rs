@@ -655,14 +655,13 @@ fn add_band(
     });
 }
 
-/// The facings of an arc's points from its `from`th on, in 256ths of a turn as 8.24
-/// fixed point (so a whole turn is 2³², and adding wraps as the angle does): the first's
-/// and the step to the next, for an arc of `n` points over a cone of half-angle `a`
-/// of a sensor heading `heading` (in 256ths of a turn, at least `a`'s, so the first
-/// is not negative).
-fn facings(heading: f64, a: f64, n: usize, from: usize) -> (u32, u32) {
+/// The facings of an arc's points, in 256ths of a turn as 8.24 fixed point (so a whole
+/// turn is 2³², and adding wraps as the angle does): the first's and the step to the
+/// next, for an arc of `n` points over a cone of half-angle `a` of a sensor heading
+/// `heading` (in 256ths of a turn, at least `a`'s, so the first is not negative).
+fn facings(heading: f64, a: f64, n: usize) -> (u32, u32) {
     let step = 2.0 * a / (n - 1) as f64 * FACING_PER_RADIAN;
-    let first = heading - a * FACING_PER_RADIAN + step * from as f64;
+    let first = heading - a * FACING_PER_RADIAN;
     let fixed = |x: f64| (x * (1u64 << 24) as f64) as u64 as u32;
     (fixed(first), fixed(step))
 }
@@ -1069,7 +1068,7 @@ impl EvidenceMap {
         while rho > 0.0 && rho >= occupied_from {
             let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
             let n = arc_points(ae, rho, step);
-            let (mut at_facing, facing_step) = facings(facing, ae, n, 0);
+            let (mut at_facing, facing_step) = facings(facing, ae, n);
             for point in echo_arcs.sweep_or(n, evidence_of(&p), &mut spare) {
                 let point_facing = (at_facing >> 24) as u8;
                 at_facing = at_facing.wrapping_add(facing_step);
@@ -1662,13 +1661,12 @@ mod tests {
         // after, wrapping past a whole turn.
         let a = 40f64.to_radians();
         let heading = 1024.0 + 250.0;
-        let (first, step) = facings(heading, a, 9, 0);
+        let (first, step) = facings(heading, a, 9);
         let last = first.wrapping_add(8 * step);
         let units = |f: u32| f64::from(f) / f64::from(1u32 << 24);
         assert!((units(first) - (250.0 - 40.0 / 360.0 * 256.0)).abs() < 1e-6);
         assert!((units(last) - (250.0 + 40.0 / 360.0 * 256.0 - 256.0)).abs() < 1e-6);
-        let (fifth, _) = facings(heading, a, 9, 4);
-        assert!((units(fifth) - 250.0).abs() < 1e-6);
+        assert!((units(first.wrapping_add(4 * step)) - 250.0).abs() < 1e-6);
     }
 
     #[test]
