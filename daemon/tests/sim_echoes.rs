@@ -247,3 +247,31 @@ fn noise_and_dropouts_are_the_same_for_the_same_seed() {
     let inches: std::collections::BTreeSet<u16> = a.iter().map(|e| e.inches).collect();
     assert!(inches.len() > 1, "noise changes the reading: {inches:?}");
 }
+
+#[test]
+fn a_smooth_wall_square_to_a_side_of_the_platform_is_heard_by_no_sensor() {
+    // The shipped ring: the side sensors look out at ±45° and ±135°, each hearing a
+    // smooth wall only within pattern D's 40° of its normal, so a wall whose normal
+    // lies within 5° of a side is in none of their beams (README, the course). The
+    // wall 1 m beside the left side, its normal turned by `tilt` from +y.
+    let config = Config::default();
+    let mut ring = SonarRing::new(&config);
+    let ids: Vec<u8> = config.platform.sensors.iter().map(|s| s.id).collect();
+    let mut heard = |tilt: f64| {
+        let beside = World::new(vec![wall(
+            Point2::new(0.0, 1.283),
+            90.0 + tilt,
+            Surface::Smooth,
+        )]);
+        ids.iter()
+            .filter(|&&id| fire(&mut ring, &beside, id).0.is_some())
+            .copied()
+            .collect::<Vec<u8>>()
+    };
+    for tilt in [-4.0, 0.0, 4.0] {
+        assert_eq!(heard(tilt), Vec::<u8>::new(), "{tilt}°");
+    }
+    // Past the gap, the side sensor nearer the normal hears it along that normal.
+    assert_eq!(heard(6.0), vec![5], "6°");
+    assert_eq!(heard(-6.0), vec![6], "−6°");
+}
