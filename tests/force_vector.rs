@@ -10,11 +10,10 @@
 //!
 //! It runs two worlds. The corridor is where the issue saw the vector drop to zero in one
 //! tick; it now seldom pushes there (its side walls are no longer threats), so it is
-//! read for a few seconds of steady driving. The turn in place beside a box, with the
-//! map's `specular` and `cross_check` rules off, gives threats that end at full force
-//! one after another, and it is read until several have ended and their fade-outs were
-//! followed sample by sample. (With the rules on, the shipped map stops the turn before
-//! the box and holds it there until the lap ends.)
+//! read for a few seconds of steady driving. In `person_steps_in` a person steps into
+//! the path, the platform stops before them, and they step out again while it pushes:
+//! a threat that ends at full force, once a lap, and the world is read until several
+//! have ended and their fade-outs were followed sample by sample.
 
 mod support;
 
@@ -32,8 +31,9 @@ const ROUNDING: f64 = 2e-6;
 const FADES: usize = 3;
 const FADING_PAIRS: usize = 10;
 const SAMPLES: usize = 3_000;
-/// Give up after this many samples (a minute of the loop) rather than read forever.
-const MOST: usize = 60_000;
+/// Give up after this many samples (a minute and a half of the loop) rather than read
+/// forever: three laps of `person_steps_in`, which take 20–25 s each.
+const MOST: usize = 90_000;
 
 fn norm(v: [f32; 3]) -> f64 {
     v.iter().map(|&c| f64::from(c).powi(2)).sum::<f64>().sqrt()
@@ -103,14 +103,8 @@ fn check_pair(a: &ForceSample, b: &ForceSample, seen: &mut Seen) {
     seen.strongest = seen.strongest.max(m);
 }
 
-/// Runs the shipped configuration on `scenario`, with each `(from, to)` of `changes`
-/// replaced in its text, and reads its force until `enough`.
-fn drive(
-    tag: &str,
-    scenario: &str,
-    changes: &[(&str, &str)],
-    enough: impl Fn(&Seen) -> bool,
-) -> Seen {
+/// Runs the shipped configuration on `scenario` and reads its force until `enough`.
+fn drive(tag: &str, scenario: &str, enough: impl Fn(&Seen) -> bool) -> Seen {
     let scene = Scene::new(tag);
     let shipped =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../config.toml")).unwrap();
@@ -121,7 +115,7 @@ fn drive(
         );
     }
     assert!(shipped.contains("scenario = \"corridor\""));
-    let mut text = shipped
+    let text = shipped
         .replace(
             "prefix = \"hapticd\"",
             &format!("prefix = \"{}\"", scene.prefix),
@@ -131,10 +125,6 @@ fn drive(
             "scenario = \"corridor\"",
             &format!("scenario = \"{scenario}\""),
         );
-    for (from, to) in changes {
-        assert!(text.contains(from), "the shipped config has no {from}");
-        text = text.replace(from, to);
-    }
     let config = scene.dir.join("shipped.toml");
     std::fs::write(&config, text).unwrap();
     let daemon = scene.daemon(&config, &[]);
@@ -173,17 +163,11 @@ fn drive(
 #[test]
 fn a_driver_reading_the_force_sees_a_continuous_vector() {
     // The issue's world: steady driving down the clear corridor, every pair checked.
-    drive("fvec", "corridor", &[], |_| true);
+    drive("fvec", "corridor", |_| true);
     // Threats that end at full force: the vector fades along its last direction. The
-    // shipped map stops this turn before the box and holds it there, so its threat ends
-    // only with a lap (every 30 s). Without its `specular` and `cross_check` rules, as
-    // the map was before them, the turn's threats end one after another (the whole test
-    // then passes in 33 s); the force is shaped by the same tick either way.
-    let earlier = [
-        ("specular = true ", "specular = false"),
-        ("cross_check = true ", "cross_check = false"),
-    ];
-    let seen = drive("fvsp", "spin_beside_box", &earlier, |s| {
+    // person leaves about 9 s into each lap, while the platform stands before them at
+    // 2.6–2.8 N; in four runs the third fade came after 27 s (three times) and 45 s.
+    let seen = drive("fvsp", "person_steps_in", |s| {
         s.fades >= FADES && s.fading_pairs >= FADING_PAIRS
     });
     assert!(seen.strongest > 0.5, "{seen:?}");
