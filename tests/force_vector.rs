@@ -12,7 +12,7 @@
 //! tick; it now seldom pushes there (its side walls are no longer threats), so it is
 //! read for a few seconds of steady driving. In `person_steps_in` a person steps into
 //! the path, the platform stops before them, and they step out again while it pushes:
-//! a threat that ends at full force, once a lap, and the world is read until several
+//! a threat that ends at full force, and the world is read until several
 //! have ended and their fade-outs were followed sample by sample.
 
 mod support;
@@ -32,7 +32,8 @@ const FADES: usize = 3;
 const FADING_PAIRS: usize = 10;
 const SAMPLES: usize = 3_000;
 /// Give up after this many samples (a minute and a half of the loop) rather than read
-/// forever: three laps of `person_steps_in`, which take 20–25 s each.
+/// forever: in four runs `person_steps_in` had its third fade after 27 s (three times)
+/// and 45 s (once).
 const MOST: usize = 90_000;
 
 fn norm(v: [f32; 3]) -> f64 {
@@ -165,8 +166,8 @@ fn a_driver_reading_the_force_sees_a_continuous_vector() {
     // The world: steady driving down the clear corridor, every pair checked.
     drive("fvec", "corridor", |_| true);
     // Threats that end at full force: the vector fades along its last direction. The
-    // person leaves about 9 s into each lap, while the platform stands before them at
-    // 2.6–2.8 N; in four runs the third fade came after 27 s (three times) and 45 s.
+    // person leaves about 9 s in, while the platform stands before them pushing back at
+    // 2.5–2.8 N (three runs: 2.56, 2.76 and 2.56 N), and their next step-ins follow.
     let seen = drive("fvsp", "person_steps_in", |s| {
         s.fades >= FADES && s.fading_pairs >= FADING_PAIRS
     });

@@ -274,4 +274,14 @@ fn a_smooth_wall_square_to_a_side_of_the_platform_is_heard_by_no_sensor() {
     // Past the gap, the side sensor nearer the normal hears it along that normal.
     assert_eq!(heard(6.0), vec![5], "6°");
     assert_eq!(heard(-6.0), vec![6], "−6°");
+    // The crossing side pair, 5 and 6 (firing groups A and B), would hear the square
+    // wall if they were fired together: each other's ping, by way of the wall.
+    let square = World::new(vec![wall(Point2::new(0.0, 1.283), 90.0, Surface::Smooth)]);
+    let pair = (1 << 4) | (1 << 5);
+    for id in [5, 6] {
+        let e = ring
+            .fire_in_group(&square, &Isometry2::identity(), id, pair)
+            .unwrap();
+        assert_eq!(e.path, Some(EchoPath::Crosstalk), "{id}: {e:?}");
+    }
 }
