@@ -96,7 +96,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (86, 176),
+        (89, 176),
         "update the README's account"
     );
     let hit: Vec<&str> = shipped
@@ -104,9 +104,9 @@ fn every_run_is_scored_and_has_its_free_time() {
         .filter(|r| r.collided)
         .map(|r| r.scenario.as_str())
         .collect();
-    let hit_in = ["chair_in_path", "sideways_to_wall"];
+    let hit_in = ["chair_in_path", "sideways_to_wall", "spin_beside_box"];
     assert!(
-        hit.len() == 5 && hit.iter().all(|s| hit_in.contains(s)),
+        hit.len() == 9 && hit.iter().all(|s| hit_in.contains(s)),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place

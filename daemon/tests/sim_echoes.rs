@@ -182,6 +182,94 @@ fn an_inner_corner_reflects_straight_back_from_its_vertex() {
     assert!(r.unwrap() < 2.0);
 }
 
+/// The world turned by `deg` about the sensor at the origin.
+fn turned(world: &World, deg: f64) -> World {
+    let t = Isometry2::rotation(deg.to_radians());
+    World::new(
+        world
+            .shapes()
+            .iter()
+            .map(|s| match *s {
+                Shape::Segment { a, b, surface } => {
+                    Shape::segment(t * a, t * b).with_surface(surface)
+                }
+                Shape::Box {
+                    pose,
+                    half,
+                    surface,
+                } => Shape::boxed(
+                    t * Point2::from(pose.translation.vector),
+                    2.0 * half,
+                    pose.rotation.angle() + deg.to_radians(),
+                )
+                .with_surface(surface),
+                other => other,
+            })
+            .collect(),
+    )
+}
+
+#[test]
+fn an_outer_corner_diffracts_like_an_edge_and_is_no_retro_reflector() {
+    let (_, mut ring) = ring(&[(1, 0.0, 0.0, 0.0)]);
+    // A smooth box 2 m ahead with a corner pointing at the sensor (turned by 45°): its
+    // faces are at 45° to the line of sight, beyond the 40° half-angle, so neither
+    // echoes alone; the ping cannot go from one face to the other, which face away
+    // from each other. The corner diffracts like a free wall end: pattern A.
+    let half = 0.3;
+    let corner = Point2::new(2.0, 0.0);
+    let centre = corner + Vector2::new(half * 2f64.sqrt(), 0.0);
+    let boxed = World::new(vec![
+        Shape::boxed(
+            centre,
+            Vector2::new(2.0 * half, 2.0 * half),
+            45f64.to_radians(),
+        )
+        .with_surface(Surface::Smooth),
+    ]);
+    // The outside of an L of two smooth walls meeting at the same vertex: a convex
+    // corner too, though the walls are joined.
+    let ell = World::new(vec![
+        Shape::segment(corner, corner + Vector2::new(3.0, 3.0)).with_surface(Surface::Smooth),
+        Shape::segment(corner, corner + Vector2::new(3.0, -3.0)).with_surface(Surface::Smooth),
+    ]);
+    for (name, world) in [("box", &boxed), ("L", &ell)] {
+        let (r, path) = fire(&mut ring, world, 1);
+        assert_eq!(path, Some(EchoPath::Edge), "{name} on the axis");
+        assert!((r.unwrap() - 2.0).abs() < 1e-9, "{name}: {r:?}");
+        // 5° off the axis, inside pattern A's 10°: still the corner's diffraction.
+        assert_eq!(
+            fire(&mut ring, &turned(world, 5.0), 1).1,
+            Some(EchoPath::Edge)
+        );
+        // 20° off the axis, inside the faces' pattern D but outside pattern A: nothing.
+        assert_eq!(
+            fire(&mut ring, &turned(world, 20.0), 1),
+            (None, None),
+            "{name} 20° off the axis"
+        );
+    }
+    // Joined walls still make inner corners (`an_inner_corner_reflects_straight_back_…`
+    // for an L seen from inside): a wall ending square on another, a T, makes one on
+    // each side of its stem.
+    for side in [1.0, -1.0] {
+        let tee = World::new(vec![
+            Shape::segment(
+                corner + Vector2::new(0.0, -3.0),
+                corner + Vector2::new(0.0, 3.0),
+            )
+            .with_surface(Surface::Smooth),
+            Shape::segment(corner, corner + Vector2::new(-3.0, 0.0)).with_surface(Surface::Smooth),
+        ]);
+        // A sensor 1 m to one side of the stem, looking at the corner, which each wall
+        // faces 45° off the line of sight.
+        let (_, mut beside) = self::ring(&[(1, 1.0, -side, 45.0 * side)]);
+        let (r, path) = fire(&mut beside, &tee, 1);
+        assert_eq!(path, Some(EchoPath::SecondReflection), "T, side {side}");
+        assert!((r.unwrap() - 2f64.sqrt()).abs() < 1e-9, "{r:?}");
+    }
+}
+
 #[test]
 fn sensors_fired_together_hear_each_other_by_a_reflection() {
     // Two sensors 1 m apart looking in at 45°, a smooth wall 1 m ahead: each sees the

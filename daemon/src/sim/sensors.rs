@@ -28,13 +28,17 @@
 //!   cylinder's specular point faces the sensor): at centre distance − radius, only
 //!   when the centre's direction lies inside the cone for the post's diameter. A rough
 //!   post also scatters from the part inside the cone, like a rough face.
-//! - **Edges** (a wall's free end, a box's corner) diffract a weak echo back from the
-//!   vertex (Kuc & Siegel 1987, edges): heard like the thinnest target, pattern A.
+//! - **Edges** (a wall's free end, a box's corner, the outside of two walls' corner)
+//!   diffract a weak echo back from the vertex (Kuc & Siegel 1987, edges): heard like
+//!   the thinnest target, pattern A.
 //! - **Second reflections and inner corners** (image method, Kuc & Siegel 1987): the
 //!   ping goes off one smooth face to another and back; its path is the distance to
 //!   the sensor's image in both faces, so a 90° inner corner returns straight back from
 //!   its vertex (a retro-reflector), and other pairs give a longer echo than the
-//!   direct path, or the only one, when the direct path is silent.
+//!   direct path, or the only one, when the direct path is silent. Only faces that
+//!   face each other do this: at an outer corner (a box's) the image path runs through
+//!   the vertex too, but the ping cannot pass from one face to the other, and the
+//!   vertex only diffracts ([`inner_corner`]).
 //! - **Crosstalk** (the MaxBotix note on running several sensors at once: sensors that
 //!   fire together hear each other): a sensor also hears the ping of each other
 //!   sensor of its firing group by a reflection (specular, scatter, post, edge), at half
@@ -262,6 +266,46 @@ impl Face {
     fn distance(&self, p: Point2<f64>) -> f64 {
         (p - self.at(self.param(p).clamp(0.0, 1.0))).norm()
     }
+}
+
+/// The directions along `f` from a point `v` on it (within [`JOINED_M`]) towards each
+/// of its ends farther than [`JOINED_M`] from `v`: one for a face that ends at `v`, two
+/// for a face that `v` lies in the middle of (the bar of a T).
+fn arms(f: &Face, v: Point2<f64>) -> impl Iterator<Item = Vector2<f64>> {
+    let on = f.distance(v) <= JOINED_M;
+    [f.a, f.at(1.0)]
+        .into_iter()
+        .filter(move |&end| on && (end - v).norm() > JOINED_M)
+        .map(move |end| end - v)
+}
+
+/// Whether the faces meet at vertex `v` in an inner corner as seen from `from`: two
+/// arms of different faces ([`arms`]) less than half a turn apart with `from` strictly
+/// between them. The ping can then go from one face to the other and back (a
+/// retro-reflector at a right angle); at an outer corner (a box's, the outside of an L)
+/// the faces face away from each other, and the vertex only diffracts (an edge).
+fn inner_corner<'f>(
+    faces: impl Iterator<Item = &'f Face> + Clone,
+    v: Point2<f64>,
+    from: Point2<f64>,
+) -> bool {
+    let w = from - v;
+    let cross = |a: &Vector2<f64>, b: &Vector2<f64>| a.x * b.y - a.y * b.x;
+    faces.clone().enumerate().any(|(i, fi)| {
+        faces.clone().enumerate().any(|(j, fj)| {
+            i != j
+                && arms(fi, v).any(|u| {
+                    arms(fj, v).any(|t| {
+                        let turn = cross(&u, &t);
+                        // u to t turns less than half a turn, and w lies inside: the
+                        // same turn from u to w and from w to t.
+                        turn.abs() > EPS * u.norm() * t.norm()
+                            && cross(&u, &w) * turn > 0.0
+                            && cross(&w, &t) * turn > 0.0
+                    })
+                })
+        })
+    })
 }
 
 /// Appends the flat faces of a shape (none for a post).
@@ -531,20 +575,18 @@ impl SonarRing {
             }
         }
         let (edge_half, edge_reach) = self.beam.for_size(PATTERN_SIZES_M[0]);
-        for (i, s) in world.shapes().iter().enumerate() {
+        for s in world.shapes() {
             edges_of(s, |e| {
                 let r = path_of(e);
                 if r <= edge_reach && heard(e, edge_half) {
-                    // A vertex where another shape meets this one is a corner, not a
-                    // free edge: its echo is the corner's (second reflections).
-                    let free = || {
-                        world
-                            .shapes()
-                            .iter()
-                            .enumerate()
-                            .all(|(j, t)| j == i || t.distance_to(e) > JOINED_M)
+                    // A vertex where faces meet in an inner corner, as seen from either
+                    // end of the path, is no edge: its echo is the corner's (second
+                    // reflections). A free wall end, a box's corner and the outside of
+                    // an L diffract.
+                    let edge = || {
+                        !inner_corner(faces.iter(), e, k.at) && !inner_corner(faces.iter(), e, m.at)
                     };
-                    first.offer(r, kind(EchoPath::Edge), || free() && open(e));
+                    first.offer(r, kind(EchoPath::Edge), || edge() && open(e));
                 }
             });
             let Shape::Post {
@@ -628,6 +670,12 @@ impl SonarRing {
                     continue;
                 }
                 let p1 = if c.abs() <= EPS {
+                    // Only if the faces meet there in an inner corner: at an outer
+                    // corner the ping cannot go from one face to the other, and the
+                    // vertex only diffracts (an edge, heard in pattern A).
+                    if !inner_corner([fi, fj].into_iter(), p2, s.at) {
+                        continue;
+                    }
                     p2
                 } else {
                     p2 + (si - p2) * (c / (c - d))
