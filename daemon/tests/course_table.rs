@@ -104,9 +104,9 @@ fn every_run_is_scored_and_has_its_free_time() {
         .filter(|r| r.collided)
         .map(|r| r.scenario.as_str())
         .collect();
-    let hit_in = ["chair_in_path", "sideways_to_wall", "spin_beside_box"];
+    let hit_in = ["chair_in_path", "sideways_to_wall"];
     assert!(
-        hit.len() == 9 && hit.iter().all(|s| hit_in.contains(s)),
+        hit.len() == 5 && hit.iter().all(|s| hit_in.contains(s)),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place

@@ -19,7 +19,9 @@
 //! along the band by conflict resolution (`conflict`): a cell takes
 //! (p / p_peak)^conflict of it, so an echo that a known obstacle explains does not
 //! raise the rest of its arc. A reading at or beyond `reliable_range` clears its cone
-//! out to that range.
+//! out to that range. A reading at the sensor's floor (`sonar.min_range`: anything
+//! nearer reads the same, 6 in on the MB1000) vouches for nothing nearer: its band
+//! reaches back to the sensor, and it adds no free evidence.
 //!
 //! Only a big target is heard in the wide stripe, pattern D's cone beyond
 //! `sonar.pattern`'s (the datasheet's board is heard out to 40°, a 3-inch dowel to 30°),
@@ -145,6 +147,9 @@ const TAG_MASK: u32 = u32::MAX >> TAG_SHIFT;
 const FACING_SHIFT: u32 = SENSOR_BITS;
 /// The sensor, [`BIG`] and the facing: what a reading's free evidence keeps of a mark.
 const KEPT: u32 = (1 << TAG_SHIFT) - 1;
+/// A reading within this of `sonar.min_range` is at the sensor's floor (m): a
+/// millimetre, far below the inch the firmware's readings come in.
+const FLOOR_SLACK_M: f64 = 1e-3;
 /// 256ths of a turn per radian.
 const FACING_PER_RADIAN: f64 = 256.0 / std::f64::consts::TAU;
 
@@ -974,6 +979,12 @@ impl EvidenceMap {
         let clear = r >= p.reliable_range;
         let (occupied_from, end) = if clear {
             (f64::INFINITY, p.reliable_range)
+        } else if r <= p.min_range + FLOOR_SLACK_M {
+            // The sensor's floor: anything nearer than `sonar.min_range` reads the same
+            // (MB1000 datasheet: 6 in), so the echo may come from anywhere in the cone
+            // short of it, and nothing there is vouched free. The band reaches back to
+            // the sensor.
+            (0.0, r + p.band)
         } else {
             // Nothing is nearer than the first echo: the band lies behind the range. (A
             // micrometre's slack, so the ring swept at the range is on the band whatever
@@ -1635,6 +1646,40 @@ mod tests {
         // A look along about the way it was heard clears it.
         let cleared = run(true, 20.0);
         assert!(cleared < 0.0, "{cleared}");
+    }
+
+    #[test]
+    fn a_reading_at_the_minimum_range_clears_nothing_nearer() {
+        // An obstacle 8 cm ahead of sensor 1, nearer than the 6 in the sensor can tell:
+        // it reads 6 in (SPEC §4), so the reading says something lies within 6 in, and
+        // nothing of where. Heard so five times, nothing nearer is taken for free.
+        let (mut m, config) = map(f64::INFINITY);
+        let floor = config.sonar.min_range;
+        let ahead = Isometry2::identity();
+        for k in 0..5 {
+            m.insert(1, floor, k * 100 * MS, &ahead, Point2::origin(), 0.0);
+        }
+        let now = 400 * MS;
+        for range in [0.03, 0.08, 0.12] {
+            let l = at(&m, range, 0.0, now);
+            assert!(l >= 0.0, "{range} m ahead: {l}");
+        }
+        // The band still lies at 6 in and behind it: something is that near.
+        let occupied = config.perception.map.occupied_threshold as f32;
+        assert!(at(&m, floor + 0.02, 0.0, now) >= occupied);
+        // One inch farther, the reading is a range again: nearer is free.
+        let (mut m, _) = map(f64::INFINITY);
+        for k in 0..5 {
+            m.insert(
+                1,
+                floor + 0.0254,
+                k * 100 * MS,
+                &ahead,
+                Point2::origin(),
+                0.0,
+            );
+        }
+        assert!(at(&m, 0.08, 0.0, now) < 0.0);
     }
 
     #[test]
