@@ -30,6 +30,12 @@ fn all() -> Vec<Scenario> {
         .collect()
 }
 
+/// The README, whose course section these tests keep true.
+fn readme() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+        .expect("the README")
+}
+
 /// Every scenario's course with the shipped configuration, run once.
 fn course() -> &'static [Row] {
     static ROWS: OnceLock<Vec<Row>> = OnceLock::new();
@@ -56,8 +62,7 @@ fn brief(rows: &[&Row]) -> String {
 fn the_readme_shows_the_course_summary_as_it_is() {
     // The README shows this very summary (`hapticd course --summary`), so it cannot
     // fall behind the code.
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
-        .expect("the README");
+    let readme = readme();
     let table = hapticd::tools::course::summary(course());
     assert!(
         readme.contains(table.trim_end()),
@@ -99,6 +104,17 @@ fn every_run_is_scored_and_has_its_free_time() {
         (89, 176),
         "update the README's account"
     );
+    // The README gives that count twice: in its status table and in the account.
+    let readme = readme();
+    for claim in [
+        format!(
+            "({met} of {} shipped runs meet them all, below)",
+            shipped.len()
+        ),
+        format!("meets every goal on {met} of its {} runs", shipped.len()),
+    ] {
+        assert!(readme.contains(&claim), "README.md does not say {claim:?}");
+    }
     let hit: Vec<&str> = shipped
         .iter()
         .filter(|r| r.collided)
