@@ -142,46 +142,6 @@ fn a_free_wall_end_diffracts_like_a_thin_dowel() {
     assert_eq!(fire(&mut ring, &end(y), 1), (None, None));
 }
 
-#[test]
-fn an_inner_corner_reflects_straight_back_from_its_vertex() {
-    let (_, mut ring) = ring(&[(1, 0.0, 0.0, 0.0)]);
-    // A right-angled corner 2 m ahead, each wall at 45° to the axis: beyond the 40°
-    // half-angle, so neither wall echoes on its own.
-    let v = Point2::new(2.0, 0.0);
-    let walls = |surface: Surface| {
-        World::new(vec![
-            Shape::segment(v, v + Vector2::new(-3.0, 3.0)).with_surface(surface),
-            Shape::segment(v, v + Vector2::new(-3.0, -3.0)).with_surface(surface),
-        ])
-    };
-    let (r, path) = fire(&mut ring, &walls(Surface::Smooth), 1);
-    assert_eq!(path, Some(EchoPath::SecondReflection));
-    // Straight back from the vertex, although each wall's perpendicular distance is
-    // only 2/√2 m: the second reflection is the longer path.
-    assert!((r.unwrap() - 2.0).abs() < 1e-9, "{r:?}");
-    assert!(r.unwrap() > 2.0 / 2f64.sqrt() + 0.5);
-    // Turned by 4° about the sensor (walls at 41° and 49°, still silent alone), the
-    // corner still returns from its vertex.
-    let turned = Isometry2::rotation(4f64.to_radians());
-    let shapes = walls(Surface::Smooth)
-        .shapes()
-        .iter()
-        .map(|s| match *s {
-            Shape::Segment { a, b, surface } => {
-                Shape::segment(turned * a, turned * b).with_surface(surface)
-            }
-            other => other,
-        })
-        .collect();
-    let (r, path) = fire(&mut ring, &World::new(shapes), 1);
-    assert_eq!(path, Some(EchoPath::SecondReflection));
-    assert!((r.unwrap() - 2.0).abs() < 1e-9, "{r:?}");
-    // Rough walls scatter from nearer points first.
-    let (r, path) = fire(&mut ring, &walls(Surface::Rough), 1);
-    assert_eq!(path, Some(EchoPath::Scatter));
-    assert!(r.unwrap() < 2.0);
-}
-
 /// The world turned by `deg` about the sensor at the origin.
 fn turned(world: &World, deg: f64) -> World {
     let t = Isometry2::rotation(deg.to_radians());
@@ -207,6 +167,35 @@ fn turned(world: &World, deg: f64) -> World {
             })
             .collect(),
     )
+}
+
+#[test]
+fn an_inner_corner_reflects_straight_back_from_its_vertex() {
+    let (_, mut ring) = ring(&[(1, 0.0, 0.0, 0.0)]);
+    // A right-angled corner 2 m ahead, each wall at 45° to the axis: beyond the 40°
+    // half-angle, so neither wall echoes on its own.
+    let v = Point2::new(2.0, 0.0);
+    let walls = |surface: Surface| {
+        World::new(vec![
+            Shape::segment(v, v + Vector2::new(-3.0, 3.0)).with_surface(surface),
+            Shape::segment(v, v + Vector2::new(-3.0, -3.0)).with_surface(surface),
+        ])
+    };
+    let (r, path) = fire(&mut ring, &walls(Surface::Smooth), 1);
+    assert_eq!(path, Some(EchoPath::SecondReflection));
+    // Straight back from the vertex, although each wall's perpendicular distance is
+    // only 2/√2 m: the second reflection is the longer path.
+    assert!((r.unwrap() - 2.0).abs() < 1e-9, "{r:?}");
+    assert!(r.unwrap() > 2.0 / 2f64.sqrt() + 0.5);
+    // Turned by 4° about the sensor (walls at 41° and 49°, still silent alone), the
+    // corner still returns from its vertex.
+    let (r, path) = fire(&mut ring, &turned(&walls(Surface::Smooth), 4.0), 1);
+    assert_eq!(path, Some(EchoPath::SecondReflection));
+    assert!((r.unwrap() - 2.0).abs() < 1e-9, "{r:?}");
+    // Rough walls scatter from nearer points first.
+    let (r, path) = fire(&mut ring, &walls(Surface::Rough), 1);
+    assert_eq!(path, Some(EchoPath::Scatter));
+    assert!(r.unwrap() < 2.0);
 }
 
 #[test]

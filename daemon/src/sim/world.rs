@@ -179,17 +179,6 @@ impl Shape {
         }
     }
 
-    /// The distance from the point `p` to this shape (m); 0 on or inside it.
-    pub fn distance_to(&self, p: Point2<f64>) -> f64 {
-        match *self {
-            Self::Segment { a, b, .. } => point_segment_distance(p, a, b),
-            Self::Box { pose, half, .. } => {
-                point_box_distance(pose.inverse_transform_point(&p), half)
-            }
-            Self::Post { centre, radius, .. } => ((p - centre).norm() - radius).max(0.0),
-        }
-    }
-
     /// Whether the footprint at `pose` (base frame → world) touches or overlaps
     /// this shape.
     pub fn overlaps(&self, footprint: &Footprint, pose: &Isometry2<f64>) -> bool {

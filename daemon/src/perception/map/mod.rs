@@ -309,6 +309,12 @@ struct Params {
 }
 
 impl Params {
+    /// Whether a reading of `range_m` is at the sensor's floor, `sonar.min_range`:
+    /// anything nearer reads the same.
+    fn at_floor(&self, range_m: f64) -> bool {
+        range_m <= self.min_range + FLOOR_SLACK_M
+    }
+
     fn of(config: &Config) -> Self {
         let m = &config.perception.map;
         let s = &config.sonar;
@@ -979,7 +985,7 @@ impl EvidenceMap {
         let clear = r >= p.reliable_range;
         let (occupied_from, end) = if clear {
             (f64::INFINITY, p.reliable_range)
-        } else if r <= p.min_range + FLOOR_SLACK_M {
+        } else if p.at_floor(r) {
             // The sensor's floor: anything nearer than `sonar.min_range` reads the same
             // (MB1000 datasheet: 6 in), so the echo may come from anywhere in the cone
             // short of it, and nothing there is vouched free. The band reaches back to
@@ -1348,7 +1354,7 @@ impl EvidenceMap {
                 reading: Reading::new(c.sensor, range_m, self.newest_ns),
                 point: c.point,
                 assessment: c.assessment,
-                touching: range_m <= p.min_range,
+                touching: p.at_floor(range_m),
             });
         }
         out.threat(p.rank)
