@@ -5,7 +5,11 @@
 //! - **Phantom** ticks: delivered > oracle + [`MARGIN_N`].
 //! - **Missed** ticks: delivered < oracle − [`MARGIN_N`] while the oracle's time to
 //!   collision is under [`MISSED_TTC_S`].
-//! - **Onsets**: the delivered force crossing [`ONSET_N`] from below.
+//! - **Onsets**: the delivered force rising through [`ONSET_N`] after it has let go:
+//!   fallen to [`RELEASE_N`] or below (at the start, it has). A Schmitt trigger, as any
+//!   count of edges in a noisy signal is: a force that hovers at the onset level
+//!   crosses it on every ripple of a few hundredths of a newton, and those are not
+//!   onsets the hand feels; a force that lets go and comes back is one each time.
 //! - **Approaches**: each stretch of positive oracle force is one approach; stretches
 //!   less than [`GRACE_S`] apart are one. An onset counts for the approach in progress,
 //!   for one that ended less than [`GRACE_S`] before or that begins less than
@@ -28,6 +32,9 @@ pub const MARGIN_N: f64 = 1.0;
 pub const MISSED_TTC_S: f64 = 2.0;
 /// A force onset is the delivered force rising through this (N).
 pub const ONSET_N: f64 = 0.5;
+/// A force that has risen through [`ONSET_N`] has let go once it falls to this (N):
+/// half the onset level.
+pub const RELEASE_N: f64 = 0.5 * ONSET_N;
 /// Onsets and approaches less than this apart belong together (s).
 pub const GRACE_S: f64 = 0.5;
 /// Corner frequency of the chatter measure's high-pass (Hz).
@@ -111,7 +118,8 @@ pub struct Scorer {
     sum_oracle: f64,
     sum_hf2: f64,
     high_pass: HighPass,
-    last_force: f64,
+    /// Whether the force has let go ([`RELEASE_N`]) since the last onset.
+    armed: bool,
     onsets: u32,
     approaches: u32,
     in_approach: u32,
@@ -141,7 +149,7 @@ impl Scorer {
             sum_oracle: 0.0,
             sum_hf2: 0.0,
             high_pass: HighPass::new(HIGH_PASS_HZ, 1.0 / period_s),
-            last_force: 0.0,
+            armed: true,
             onsets: 0,
             approaches: 0,
             in_approach: 0,
@@ -200,7 +208,11 @@ impl Scorer {
             self.stray += n;
             self.pending = None;
         }
-        if self.last_force <= ONSET_N && f > ONSET_N {
+        if f <= RELEASE_N {
+            self.armed = true;
+        }
+        if self.armed && f > ONSET_N {
+            self.armed = false;
             self.onsets += 1;
             let open = self
                 .oracle_last
@@ -211,7 +223,6 @@ impl Scorer {
                 self.pending = Some(self.pending.map_or((1, k), |(n, first)| (n + 1, first)));
             }
         }
-        self.last_force = f;
     }
 
     fn close_approach(&mut self) {
@@ -328,6 +339,30 @@ mod tests {
             );
         }
         assert!(score.hf_power_n2 > 2.0 * single.score().hf_power_n2);
+    }
+
+    #[test]
+    fn a_force_that_hovers_at_the_onset_level_comes_on_once_and_one_that_lets_go_twice() {
+        // The oracle pushes from 1 s to 9 s. The delivered force rises to 0.5 N and
+        // ripples ±0.05 N about it at 20 Hz for 3 s (crossing 0.5 N 60 times), dips to
+        // 0.3 N and comes back (it has not let go), then falls to 0.2 N and rises again.
+        let mut s = Scorer::new(1e-3);
+        for k in 0..10_000u64 {
+            let t = k as f64 / 1000.0;
+            let o = if (1.0..9.0).contains(&t) { 1.0 } else { 0.0 };
+            let f = match t {
+                t if t < 1.0 => 0.5 * t,
+                t if t < 4.0 => 0.5 + 0.05 * (std::f64::consts::TAU * 20.0 * t).sin(),
+                t if t < 5.0 => 0.3,
+                t if t < 6.0 => 0.6,
+                t if t < 7.0 => 0.2,
+                _ => 0.6,
+            };
+            s.tick(f, &verdict(o, 1.5));
+        }
+        let score = s.score();
+        assert_eq!(score.approaches, 1);
+        assert_eq!((score.onsets, score.max_onsets_per_approach), (2, 2));
     }
 
     #[test]
