@@ -45,7 +45,12 @@ fn frame(c: &mut Criterion) {
                             &platform,
                             &path,
                             black_box(&readings),
-                            &Evidence::of(&platform, black_box(&readings), black_box(earlier)),
+                            &Evidence::of(
+                                &platform,
+                                beam.min_range,
+                                black_box(&readings),
+                                black_box(earlier),
+                            ),
                             &mut out,
                         ))
                     })

@@ -92,10 +92,20 @@ fn an_obstacle_off_the_beam_axis_is_missed_by_axis_and_caught_by_worst_case() {
         ..worst.clone()
     };
     let on_axis = axis
-        .obstacle(&p, &path, &reading, &Evidence::of(&p, &[reading], &[]))
+        .obstacle(
+            &p,
+            &path,
+            &reading,
+            &Evidence::of(&p, worst.min_range, &[reading], &[]),
+        )
         .unwrap();
     let caught = worst
-        .obstacle(&p, &path, &reading, &Evidence::of(&p, &[reading], &[]))
+        .obstacle(
+            &p,
+            &path,
+            &reading,
+            &Evidence::of(&p, worst.min_range, &[reading], &[]),
+        )
         .unwrap();
     assert!(!on_axis.assessment.in_path, "{on_axis:?}");
     assert!(caught.assessment.in_path, "{caught:?}");

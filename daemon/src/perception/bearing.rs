@@ -5,7 +5,7 @@
 //! point that threatens soonest, so no reachable part of the arc is missed. The
 //! free-space trim drops arc points that another sensor would have heard.
 
-use super::reading::Reading;
+use super::reading::{Reading, at_floor};
 use super::store::HISTORY;
 use super::threat::{Obstacle, outranks};
 use crate::collision::{Assessment, SweptPath};
@@ -79,7 +79,7 @@ impl BeamModel {
             return None;
         }
         let carried = reading.carried;
-        if d <= self.min_range {
+        if at_floor(d, self.min_range) {
             let point = carried * sensor.point_at(sensor.exit_m + TOUCH_GAP, 0.0);
             return Some(Obstacle {
                 reading: *reading,
@@ -300,16 +300,29 @@ impl Default for Evidence {
 }
 
 impl Evidence {
-    /// The evidence of the current readings `current` and the earlier ones `earlier`.
-    pub fn of(platform: &Platform, current: &[Reading], earlier: &[Reading]) -> Self {
+    /// The evidence of the current readings `current` and the earlier ones `earlier`,
+    /// of sensors whose floor is `min_range` (`sonar.min_range`).
+    pub fn of(
+        platform: &Platform,
+        min_range: f64,
+        current: &[Reading],
+        earlier: &[Reading],
+    ) -> Self {
         let mut e = Self::default();
-        e.fill(platform, current, earlier);
+        e.fill(platform, min_range, current, earlier);
         e
     }
 
     /// Replaces the evidence with that of `current` and `earlier`; readings of
-    /// sensors the ring does not have, or nearer than the margin, vouch for nothing.
-    pub fn fill(&mut self, platform: &Platform, current: &[Reading], earlier: &[Reading]) {
+    /// sensors the ring does not have, nearer than the margin, or at the sensor's floor
+    /// `min_range` (which say "something within it", [`at_floor`]) vouch for nothing.
+    pub fn fill(
+        &mut self,
+        platform: &Platform,
+        min_range: f64,
+        current: &[Reading],
+        earlier: &[Reading],
+    ) {
         self.len = 0;
         let tagged = current
             .iter()
@@ -320,7 +333,11 @@ impl Evidence {
             let Some(j) = platform.sensor(r.sensor) else {
                 continue;
             };
-            if reach.is_nan() || reach <= 0.0 || self.len == MAX_EVIDENCE {
+            if reach.is_nan()
+                || reach <= 0.0
+                || at_floor(r.range_m, min_range)
+                || self.len == MAX_EVIDENCE
+            {
                 continue;
             }
             self.cones[self.len] = Cone {
@@ -398,7 +415,12 @@ mod tests {
         current: &[Reading],
         earlier: &[Reading],
     ) -> Option<Obstacle> {
-        beam.obstacle(platform, path, r, &Evidence::of(platform, current, earlier))
+        beam.obstacle(
+            platform,
+            path,
+            r,
+            &Evidence::of(platform, beam.min_range, current, earlier),
+        )
     }
 
     fn reading(sensor: u8, range_m: f64) -> Reading {
@@ -465,7 +487,7 @@ mod tests {
             &platform,
             &path,
             &readings[0],
-            &Evidence::of(&platform, &readings, &[]),
+            &Evidence::of(&platform, beam.min_range, &readings, &[]),
         )
         .unwrap();
         let trimmed = judge(&beam, &platform, &path, &readings[0], &readings, &[]).unwrap();
@@ -520,6 +542,26 @@ mod tests {
     }
 
     #[test]
+    fn a_reading_at_the_sensors_floor_vouches_for_no_free_space() {
+        let (_, platform, _, beam) = setup(|_| {});
+        // A point 5 cm out along sensor 9's axis: a reading of 0.5 m vouches that
+        // nothing is there; one at the 6 in floor says only "something within 6 in".
+        let nine = platform.sensor(9).unwrap();
+        let q = nine.point_at(0.05, 0.0);
+        for (range, free) in [(0.5, true), (beam.min_range, false)] {
+            let evidence = Evidence::of(&platform, beam.min_range, &[reading(9, range)], &[]);
+            let mut near = Candidates::default();
+            // As seen by another sensor's reading (the cone's own sensor is excluded).
+            near.fill(&evidence, 8, nine.mount(), 0.05, u64::MAX);
+            assert_eq!(
+                beam.heard_elsewhere(q, 0.0, &evidence, &near),
+                free,
+                "{range}"
+            );
+        }
+    }
+
+    #[test]
     fn the_matched_trim_keeps_a_thin_target_near_the_axis() {
         let (_, platform, _, beam) = setup(|_| {});
         // Sensor 9 (−15°) reads 2.0 m. Its axis point may be a thin dowel, which sensor
@@ -536,7 +578,7 @@ mod tests {
             .to_degrees();
         assert!((15.0..30.0).contains(&off), "{off}");
         let readings = [reading(9, 2.0), reading(8, 3.0)];
-        let now = Evidence::of(&platform, &readings, &[]);
+        let now = Evidence::of(&platform, beam.min_range, &readings, &[]);
         let mut near = Candidates::default();
         near.fill(&now, nine.id, nine.mount(), 2.0, u64::MAX);
         assert!(!beam.heard_elsewhere(q, 0.0, &now, &near));
@@ -576,7 +618,7 @@ mod tests {
             beam.evidence_since(
                 sensor,
                 &current[0],
-                &Evidence::of(&platform, &current, &history)
+                &Evidence::of(&platform, beam.min_range, &current, &history)
             ),
             now - 500_000_000
         );
@@ -592,7 +634,7 @@ mod tests {
             beam.evidence_since(
                 sensor,
                 &current[0],
-                &Evidence::of(&platform, &current, &moved_in)
+                &Evidence::of(&platform, beam.min_range, &current, &moved_in)
             ),
             now
         );
@@ -605,7 +647,7 @@ mod tests {
             beam.evidence_since(
                 sensor,
                 &current[0],
-                &Evidence::of(&platform, &current, &farther)
+                &Evidence::of(&platform, beam.min_range, &current, &farther)
             ),
             now
         );

@@ -229,8 +229,12 @@ impl Perception {
         let m = self
             .store
             .history(now_ns, |then| now_pose * then, &mut self.history);
-        self.evidence
-            .fill(&self.platform, &self.readings[..n], &self.history[..m]);
+        self.evidence.fill(
+            &self.platform,
+            self.beam.min_range,
+            &self.readings[..n],
+            &self.history[..m],
+        );
         let judged = self.hold.judge(twist, now_ns);
         let path = self.model.path(&judged.twist);
         let threat = evaluate(

@@ -2,6 +2,17 @@
 
 use nalgebra::Isometry2;
 
+/// A reading within this of `sonar.min_range` is at the sensor's floor (m): a
+/// millimetre, far below the inch the firmware's readings come in.
+const FLOOR_SLACK_M: f64 = 1e-3;
+
+/// Whether a reading of `range_m` is at the sensor's floor, `min_range`: anything
+/// nearer reads the same (MB1000 datasheet: 6 in), so it says "something within
+/// `min_range`", touches the platform, and vouches for no free space nearer.
+pub fn at_floor(range_m: f64, min_range: f64) -> bool {
+    range_m <= min_range + FLOOR_SLACK_M
+}
+
 /// One range reading of one sensor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reading {

@@ -147,9 +147,6 @@ const TAG_MASK: u32 = u32::MAX >> TAG_SHIFT;
 const FACING_SHIFT: u32 = SENSOR_BITS;
 /// The sensor, [`BIG`] and the facing: what a reading's free evidence keeps of a mark.
 const KEPT: u32 = (1 << TAG_SHIFT) - 1;
-/// A reading within this of `sonar.min_range` is at the sensor's floor (m): a
-/// millimetre, far below the inch the firmware's readings come in.
-const FLOOR_SLACK_M: f64 = 1e-3;
 /// 256ths of a turn per radian.
 const FACING_PER_RADIAN: f64 = 256.0 / std::f64::consts::TAU;
 
@@ -312,7 +309,7 @@ impl Params {
     /// Whether a reading of `range_m` is at the sensor's floor, `sonar.min_range`:
     /// anything nearer reads the same.
     fn at_floor(&self, range_m: f64) -> bool {
-        range_m <= self.min_range + FLOOR_SLACK_M
+        super::reading::at_floor(range_m, self.min_range)
     }
 
     fn of(config: &Config) -> Self {
