@@ -1651,6 +1651,59 @@ mod tests {
         assert!(cleared < 0.0, "{cleared}");
     }
 
+    /// The cells whose centres lie in a cone of half-angle `a` of a sensor at `pose`,
+    /// from 0.1 m out to `reach`, in the window, and how many of them one reading left
+    /// unknown.
+    fn unswept(m: &EvidenceMap, pose: &Isometry2<f64>, a: f64, reach: f64) -> (usize, usize) {
+        let r = m.params.resolution;
+        let (mut cells, mut left) = (0, 0);
+        for ix in -m.half..=m.half {
+            for iy in -m.half..=m.half {
+                let c = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
+                let d = pose.inverse() * c;
+                let rho = d.coords.norm();
+                if rho > 0.1 && rho < reach && d.y.atan2(d.x).abs() < a {
+                    cells += 1;
+                    left += usize::from(m.log_odds(c, S) == 0.0);
+                }
+            }
+        }
+        (cells, left)
+    }
+
+    #[test]
+    fn the_free_sweep_reaches_nearly_every_cell_of_its_cone() {
+        // One reading into an empty map, from five poses and ranges: the cells of the
+        // free cone (within 90 % of its half-angle, 0.1 m out to a cell short of the
+        // range, or to the reliable range) that it left unknown. The arcs are a cell
+        // apart and a point about every cell along them, so a few cells take none
+        // (3.7 to 8.2 % here, the same ones on every reading of a sensor that stands
+        // still; README); no more than a tenth.
+        for (x, y, heading, range) in [
+            (0.0, 0.0, 0.0, 6.4),
+            (0.013, 0.021, 0.3, 6.4),
+            (0.2, -0.1, 1.0, 2.0),
+            (0.0, 0.0, 0.0, 1.0),
+            (0.031, 0.017, -0.7, 1.5),
+        ] {
+            let (mut m, _) = map(f64::INFINITY);
+            let pose = Isometry2::new(nalgebra::Vector2::new(x, y), heading);
+            m.insert(1, range, S, &pose, Point2::new(x, y), 0.0);
+            let p = m.params;
+            let reach = if range >= p.reliable_range {
+                p.reliable_range
+            } else {
+                range - p.resolution
+            };
+            let (cells, left) = unswept(&m, &pose, 0.9 * p.half_angle, reach);
+            assert!(cells > 100, "{cells} cells");
+            assert!(
+                left * 10 <= cells,
+                "{range} m from ({x}, {y}): {left} of {cells} left unknown"
+            );
+        }
+    }
+
     #[test]
     fn a_reading_at_the_minimum_range_clears_nothing_nearer() {
         // An obstacle 8 cm ahead of sensor 1, nearer than the 6 in the sensor can tell:
