@@ -1656,9 +1656,10 @@ mod tests {
     /// unknown.
     fn unswept(m: &EvidenceMap, pose: &Isometry2<f64>, a: f64, reach: f64) -> (usize, usize) {
         let r = m.params.resolution;
+        let (cx, cy) = m.centre;
         let (mut cells, mut left) = (0, 0);
-        for ix in -m.half..=m.half {
-            for iy in -m.half..=m.half {
+        for ix in cx - m.half..=cx + m.half {
+            for iy in cy - m.half..=cy + m.half {
                 let c = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
                 let d = pose.inverse() * c;
                 let rho = d.coords.norm();
