@@ -136,8 +136,13 @@ fn measure(ctx: &Ctx, o: &Options, settings: &DaemonSettings) -> Result<Measured
     })
 }
 
+/// The perception of the reference run: the per-reading references of SPEC §7.3
+/// (exact + worst_case with the trim), in place of the evidence map.
+const READINGS: &str = "[perception]\nmode = \"readings\"\n";
+
 /// Runs the measurement: the default configuration, then the input threads pinned to
-/// one CPU (`rt.input_cpu = 0`).
+/// one CPU (`rt.input_cpu = 0`), then the per-reading references in place of the map
+/// (`perception.mode = "readings"`), so the map's share is measured, not assumed.
 pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
     let m = measure(ctx, &o, &DaemonSettings::default())?;
     let pinned = measure(
@@ -148,6 +153,16 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
             ..DaemonSettings::default()
         },
     )?;
+    let readings = measure(
+        ctx,
+        &o,
+        &DaemonSettings {
+            extra: READINGS.into(),
+            ..DaemonSettings::default()
+        },
+    )?;
+    let readings_across = Pcts::of(&readings.across);
+    let readings_internal = Pcts::of(&readings.internal);
     let Measured {
         across: hist,
         internal,
@@ -166,17 +181,22 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
     let pinned_internal = Pcts::of(&pinned.internal);
     let why = format!(
         "the floor alone (a frame waits for the next tick) is q × 1 ms; inside the daemon \
-         (arrival → publish) it is p50 {:.0} µs, p99 {:.0} µs, of which the hand-over from the \
-         ingest thread to the perception thread on the other CPU (a cross-CPU wake-up in this \
-         VM) is most: with both on one CPU (`rt.input_cpu = 0`, next rows) inside the daemon is \
-         p50 {:.0} µs and across processes p50 {:.0} µs, p99 {:.0} µs; the rest is the pty's \
-         hand-over to the reader (a kernel worker) and the subscriber's poll (load average {} at \
-         the end, on {} cores)",
+         (arrival → publish) it is p50 {:.0} µs, p99 {:.0} µs. The perception's processing of \
+         the frame: with the per-reading references in place of the evidence map \
+         (`perception.mode = \"readings\"`, next rows) inside the daemon is p50 {:.0} µs, \
+         p99 {:.0} µs, and across processes p50 {:.0} µs, p99 {:.0} µs (the feed's frame holds \
+         all 12 sensors, and the 10 that hear nothing each clear their cone out to \
+         `perception.map.reliable_range`). The hand-over from the ingest thread to the \
+         perception thread on the other CPU: with both on one CPU (`rt.input_cpu = 0`) inside \
+         the daemon is p50 {:.0} µs. The rest is the pty's hand-over to the reader (a kernel \
+         worker) and the subscriber's poll (load average {} at the end, on {} cores)",
         internal_p.p50 / 1e3,
         internal_p.p99 / 1e3,
+        readings_internal.p50 / 1e3,
+        readings_internal.p99 / 1e3,
+        readings_across.p50 / 1e3,
+        readings_across.p99 / 1e3,
         pinned_internal.p50 / 1e3,
-        pinned_across.p50 / 1e3,
-        pinned_across.p99 / 1e3,
         crate::machine::loadavg(),
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
@@ -229,6 +249,22 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         times(ratio(pinned_across.p50, floor(0.5))),
     ));
     s.rows.push(Row::info(
+        "frame→force across processes, the per-reading references in place of the map (`perception.mode = \"readings\"`)",
+        format!(
+            "p50 {:.1} µs, p99 {:.1} µs; inside the daemon p50 {:.1} µs, p99 {:.1} µs",
+            readings_across.p50 / 1e3,
+            readings_across.p99 / 1e3,
+            readings_internal.p50 / 1e3,
+            readings_internal.p99 / 1e3
+        ),
+        format!(
+            "floor {:.0} µs, {:.0} µs",
+            floor(0.5) / 1e3,
+            floor(0.99) / 1e3
+        ),
+        times(ratio(readings_across.p50, floor(0.5))),
+    ));
+    s.rows.push(Row::info(
         "frame→force inside the daemon (arrival → publish, `--hgrm` frame_to_force)",
         format!(
             "p50 {:.1} µs, p99 {:.1} µs",
@@ -242,7 +278,8 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         "{} frames of a wall 1.2 m ahead written at {} Hz (±20 % jitter, so they land at \
          every phase of the tick) to the pty master over {} s after 1 s of warm-up; a twist of \
          0.3 m/s on `<prefix>/twist` at 50 Hz; the daemon at `rt.priority = 80`, \
-         `rt.input_priority = 70`, 1 kHz, not pinned; then the same with `rt.input_cpu = 0`. The subscriber \
+         `rt.input_priority = 70`, 1 kHz, not pinned; then the same with `rt.input_cpu = 0`, and with \
+         `perception.mode = \"readings\"` (exact + worst_case, the map's reference). The subscriber \
          (`hapticd-bench child force-watch`, {}) polls `<prefix>/force` with a 20 µs sleep and \
          1 ns timer slack between empty polls. {} frames had no matching sample; the subscriber saw \
          {}. Load average {} before, {} after.",
