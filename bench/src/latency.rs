@@ -13,6 +13,8 @@ use crate::scene::{DaemonSettings, Scene};
 use crate::source::{Source, SourceKind};
 use crate::stats::{self, Pcts, ratio};
 use anyhow::{Context, Result};
+use hapticd::config::MAX_SENSORS_IN_RING as MAX_SENSORS;
+use hapticd::tools::cli::feed::AHEAD;
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -185,7 +187,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
          the frame: with the per-reading references in place of the evidence map \
          (`perception.mode = \"readings\"`, next rows) inside the daemon is p50 {:.0} µs, \
          p99 {:.0} µs, and across processes p50 {:.0} µs, p99 {:.0} µs (the feed's frame holds \
-         all 12 sensors, and the 10 that hear nothing each clear their cone out to \
+         all {} sensors, and the {} that hear nothing each clear their cone out to \
          `perception.map.reliable_range`). The hand-over from the ingest thread to the \
          perception thread on the other CPU: with both on one CPU (`rt.input_cpu = 0`) inside \
          the daemon is p50 {:.0} µs. The rest is the pty's hand-over to the reader (a kernel \
@@ -196,6 +198,8 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         readings_internal.p99 / 1e3,
         readings_across.p50 / 1e3,
         readings_across.p99 / 1e3,
+        MAX_SENSORS,
+        MAX_SENSORS - AHEAD.len(),
         pinned_internal.p50 / 1e3,
         crate::machine::loadavg(),
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -232,37 +236,35 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         rows,
         ..Section::default()
     };
-    s.rows.push(Row::info(
-        "frame→force across processes, input threads on one CPU (`rt.input_cpu = 0`)",
-        format!(
-            "p50 {:.1} µs, p99 {:.1} µs; inside the daemon p50 {:.1} µs, p99 {:.1} µs",
-            pinned_across.p50 / 1e3,
-            pinned_across.p99 / 1e3,
-            pinned_internal.p50 / 1e3,
-            pinned_internal.p99 / 1e3
-        ),
-        format!(
-            "floor {:.0} µs, {:.0} µs",
-            floor(0.5) / 1e3,
-            floor(0.99) / 1e3
-        ),
-        times(ratio(pinned_across.p50, floor(0.5))),
+    // A variant of the run beside the shipped one: across processes and inside the
+    // daemon, against the floor.
+    let variant = |name: &str, across: &Pcts, inside: &Pcts| {
+        Row::info(
+            format!("frame→force across processes, {name}"),
+            format!(
+                "p50 {:.1} µs, p99 {:.1} µs; inside the daemon p50 {:.1} µs, p99 {:.1} µs",
+                across.p50 / 1e3,
+                across.p99 / 1e3,
+                inside.p50 / 1e3,
+                inside.p99 / 1e3
+            ),
+            format!(
+                "floor {:.0} µs, {:.0} µs",
+                floor(0.5) / 1e3,
+                floor(0.99) / 1e3
+            ),
+            times(ratio(across.p50, floor(0.5))),
+        )
+    };
+    s.rows.push(variant(
+        "input threads on one CPU (`rt.input_cpu = 0`)",
+        &pinned_across,
+        &pinned_internal,
     ));
-    s.rows.push(Row::info(
-        "frame→force across processes, the per-reading references in place of the map (`perception.mode = \"readings\"`)",
-        format!(
-            "p50 {:.1} µs, p99 {:.1} µs; inside the daemon p50 {:.1} µs, p99 {:.1} µs",
-            readings_across.p50 / 1e3,
-            readings_across.p99 / 1e3,
-            readings_internal.p50 / 1e3,
-            readings_internal.p99 / 1e3
-        ),
-        format!(
-            "floor {:.0} µs, {:.0} µs",
-            floor(0.5) / 1e3,
-            floor(0.99) / 1e3
-        ),
-        times(ratio(readings_across.p50, floor(0.5))),
+    s.rows.push(variant(
+        "the per-reading references in place of the map (`perception.mode = \"readings\"`)",
+        &readings_across,
+        &readings_internal,
     ));
     s.rows.push(Row::info(
         "frame→force inside the daemon (arrival → publish, `--hgrm` frame_to_force)",
