@@ -46,6 +46,21 @@ fn a_recording_replays_identically_and_agrees_with_the_live_run() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         std::fs::read(out).unwrap()
     };
+    // The map hands the loop each frame's echoes before it sweeps the frame's free
+    // cones: the recording marks those early evaluations, and the replay repeats them.
+    let text = std::fs::read_to_string(&recording).unwrap();
+    let early = text
+        .lines()
+        .filter(|l| l.contains(r#""early":true"#))
+        .count();
+    let frames = text
+        .lines()
+        .filter(|l| l.contains(r#""k":"frame""#))
+        .count();
+    assert!(
+        early > 0 && early <= frames,
+        "{early} early evaluations for {frames} frames"
+    );
     let first = replay("first.jsonl");
     let second = replay("second.jsonl");
     assert!(first.len() > 1000, "{} bytes", first.len());

@@ -117,7 +117,9 @@ impl Perception {
 
     /// Feeds a frame's valid readings into the map, each at its echo: the trigger's
     /// host time plus half the pulse (the pulse lasts the sound's round trip, so the
-    /// sound met the target half-way through it), and the sensor's pose then.
+    /// sound met the target half-way through it), and the sensor's pose then. Their
+    /// bands now, their free sweeps at the next [`Self::settle`]
+    /// ([`EvidenceMap::insert_deferred`]).
     fn map_frame(
         &mut self,
         frame: &RangeFrame,
@@ -137,7 +139,7 @@ impl Perception {
             };
             let echo_ns = (trigger_ns + u64::from(width) * 500).min(arrival_ns);
             let then = self.odometry.pose_back_at(echo_ns);
-            self.map.insert(
+            self.map.insert_deferred(
                 sensor.id,
                 pulse_us_to_range_m(width),
                 echo_ns,
@@ -185,15 +187,38 @@ impl Perception {
             .map(|(twist, _)| twist)
     }
 
+    /// Whether the frames taken since the last evaluation have free evidence still to
+    /// sweep into the map ([`Self::settle`]); never outside `perception.mode = "map"`.
+    pub fn unsettled(&self) -> bool {
+        self.map.unsettled()
+    }
+
+    /// Sweeps the free evidence of the frames taken since the last settle into the
+    /// map ([`EvidenceMap::settle`]); [`Self::evaluate`] does it first.
+    pub fn settle(&mut self) {
+        self.map.settle();
+    }
+
     /// Judges every current reading at `now_ns` and returns the threat; the obstacles
     /// are in [`Self::obstacles`] afterwards. The path is that of the twist
     /// `collision.predict_with` asks for; with `"both"`, the obstacles are those of the
-    /// path whose threat counts.
+    /// path whose threat counts. The map is settled first.
     pub fn evaluate(&mut self, now_ns: u64) -> Option<Threat> {
+        self.settle();
         let threat = self.judge_paths(now_ns);
         self.hold
             .engage(threat.is_some_and(|t| t.presence > 0.0), now_ns);
         threat
+    }
+
+    /// The threat as the map reads before it is settled: the bands of the frames
+    /// taken since the last evaluation, without their free sweeps. Free evidence only
+    /// takes threats away, so this threat is never later along the path than the
+    /// settled one ([`EvidenceMap::insert_deferred`]); it is what the loop is handed
+    /// first. It leaves the hold as it is (the settled evaluation tells it), and the
+    /// obstacles are the early ones until then.
+    pub fn evaluate_early(&mut self, now_ns: u64) -> Option<Threat> {
+        self.judge_paths(now_ns)
     }
 
     /// [`Self::evaluate`], before the hold is told what it found.

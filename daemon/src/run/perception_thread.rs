@@ -7,7 +7,7 @@
 use super::twist_thread::Received;
 use crate::config::{Config, PerceptionMode};
 use crate::ingest::IngestEvent;
-use crate::ipc::{Ipc, IpcError, publish};
+use crate::ipc::{Ipc, IpcError, Pub, publish};
 use crate::perception::Perception;
 use crate::perception::snapshot::Snapshot;
 use crate::perception::stage::PerceptionStage;
@@ -92,6 +92,44 @@ fn obstacle_set(p: &Perception, seq: u64, now: u64, range_seq: u32) -> ObstacleS
 }
 
 impl PerceptionThread {
+    /// Hands a snapshot judged at `now` to the loop, as evaluation `seq`, and returns
+    /// when it was written; records it (`early`: judged before the map was settled),
+    /// publishes its obstacles and sends it to the operator's side.
+    fn hand_over(
+        &mut self,
+        stage: &PerceptionStage,
+        snap: Snapshot,
+        (now, seq): (u64, u64),
+        early: bool,
+        obstacles: &Pub<ObstacleSet>,
+    ) -> u64 {
+        self.handoff.write(snap);
+        let done = monotonic_ns();
+        if let Some(r) = &self.record {
+            r.send(Entry::Eval {
+                at_ns: done,
+                now_ns: now,
+                early,
+            });
+        }
+        let set = obstacle_set(stage.perception(), seq, now, snap.frame_seq);
+        if publish(obstacles, set).is_err() {
+            Counters::bump(&self.counters.publish_failures);
+        }
+        if let Some(link) = &self.remote {
+            // The newest evaluation is what counts: when the link is behind, this
+            // one is dropped rather than queued.
+            let _ = link.try_send(crate::remote::wire::RobotFrame {
+                seq,
+                sent_ns: 0,
+                snapshot: snap,
+                twist: stage.perception().twist(),
+                obstacles: set,
+            });
+        }
+        done
+    }
+
     /// Runs until shutdown or until the ingest is gone.
     pub fn run(mut self) -> Result<(), IpcError> {
         let ipc = Ipc::open(
@@ -213,35 +251,26 @@ impl PerceptionThread {
             if !changed {
                 continue;
             }
+            // The frames' echoes first, when the map has free evidence to sweep
+            // after them: a new threat reaches the loop without waiting for the sweep
+            // (the bulk of a frame's cost), and the settled snapshot follows it.
             let now = monotonic_ns();
-            let snap = stage.evaluate(now);
-            self.handoff.write(snap);
-            let done = monotonic_ns();
-            if let Some(r) = &self.record {
-                r.send(Entry::Eval {
-                    at_ns: done,
-                    now_ns: now,
-                });
+            let early = stage.evaluate_early(now);
+            let mut handed = None;
+            if let Some(snap) = early {
+                evaluations += 1;
+                handed = Some(self.hand_over(&stage, snap, (now, evaluations), true, &obstacles));
+                stage.settle();
             }
+            let now = if early.is_some() { monotonic_ns() } else { now };
+            let snap = stage.evaluate(now);
+            evaluations += 1;
+            let done = self.hand_over(&stage, snap, (now, evaluations), false, &obstacles);
+            // A frame is processed once the loop has a snapshot with its echoes.
+            let processed = handed.unwrap_or(done);
             for &arrival in &pending_frames[..n_pending] {
                 self.recorder
-                    .record(Metric::FrameProcessing, done.saturating_sub(arrival));
-            }
-            evaluations += 1;
-            let set = obstacle_set(stage.perception(), evaluations, now, snap.frame_seq);
-            if publish(&obstacles, set).is_err() {
-                Counters::bump(&self.counters.publish_failures);
-            }
-            if let Some(link) = &self.remote {
-                // The newest evaluation is what counts: when the link is behind, this
-                // one is dropped rather than queued.
-                let _ = link.try_send(crate::remote::wire::RobotFrame {
-                    seq: evaluations,
-                    sent_ns: 0,
-                    snapshot: snap,
-                    twist: stage.perception().twist(),
-                    obstacles: set,
-                });
+                    .record(Metric::FrameProcessing, processed.saturating_sub(arrival));
             }
             if self.config.perception.mode == PerceptionMode::Map
                 && now.saturating_sub(map_published_ns) >= MAP_EVERY_NS

@@ -25,7 +25,8 @@ pub enum Metric {
     TickWork,
     /// From a range frame's stamp to the first force sample that used it.
     FrameToForce,
-    /// Processing of one range frame, from decode to threat.
+    /// Processing of one range frame, from its arrival to the first snapshot handed to
+    /// the loop that holds it (with the map, its echoes, before its free sweeps).
     FrameProcessing,
     /// Interval between two serial range frames.
     SerialInterval,

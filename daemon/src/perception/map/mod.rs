@@ -262,6 +262,22 @@ struct Placed {
     pose: Isometry2<f64>,
 }
 
+/// A reading's free sweep, put off until [`EvidenceMap::settle`]: the ring it starts
+/// at (the band's near edge), the sensor's pose and echo time, the reading's tag, and
+/// the sensor's position in cells ([`add_free`]'s facings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Unswept {
+    rho: f64,
+    pose: Isometry2<f64>,
+    stamp_ns: u64,
+    tag: u32,
+    sensor_cells: (f64, f64),
+}
+
+/// How many readings' free sweeps may wait for [`EvidenceMap::settle`]: two frames of
+/// the whole ring. The next reading settles them first.
+const MAX_UNSWEPT: usize = 2 * MAX_SENSORS_IN_RING;
+
 /// The map's settings, from `[perception.map]`, `[sonar]` and `[collision]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Params {
@@ -571,7 +587,9 @@ fn clamp_log_odds(l: f32, min: f32, max: f32) -> f32 {
 }
 
 /// Adds a ring's evidence point by point, in order, once per reading of tag `tag` per
-/// cell: `evidence` takes a point and what its slot holds for the point's world cell
+/// cell, and not to a cell that one of the `later` readings tagged after it (those
+/// whose bands were taken before this free sweep, [`EvidenceMap::settle`]; 0 for a
+/// band): `evidence` takes a point and what its slot holds for the point's world cell
 /// (its cell, or an unknown one if the slot holds another world cell or none) and
 /// gives the cell's new log-odds and mark, or nothing to leave it; the cell keeps the
 /// newer of `weight` and its own weight, and its flags follow (raised at
@@ -581,7 +599,7 @@ fn clamp_log_odds(l: f32, min: f32, max: f32) -> f32 {
 #[inline(always)]
 fn update_ring(
     ring: &[RingCell],
-    (tag, weight, occupied_threshold): (u32, f32, f32),
+    (tag, later, weight, occupied_threshold): (u32, u32, f32, f32),
     (cells, flags): (&mut [Cell], &mut [u8]),
     mut evidence: impl FnMut(&RingCell, Cell) -> Option<(f32, u32)>,
 ) {
@@ -596,7 +614,8 @@ fn update_ring(
                 ..UNSEEN
             }
         };
-        if held.mark >> TAG_SHIFT == tag {
+        // This reading's, or a later one's: its tag at most `later` past `tag`.
+        if (held.mark >> TAG_SHIFT).wrapping_sub(tag) & TAG_MASK <= later {
             continue;
         }
         let Some((odds, mark)) = evidence(point, held) else {
@@ -631,7 +650,7 @@ fn add_band(
     OnBand { unfree, peak }: OnBand,
     cells_and_flags: (&mut [Cell], &mut [u8]),
 ) {
-    let limits = (tag, weight, p.occupied_threshold);
+    let limits = (tag, 0, weight, p.occupied_threshold);
     update_ring(ring, limits, cells_and_flags, |point, held| {
         let mut decayed = held.decayed(look);
         if unfree && decayed < 0.0 {
@@ -746,18 +765,19 @@ fn find_free<const STRIPE: bool>(
 }
 
 /// Adds one free ring's evidence (every `delta` < 0), what [`add_band`] does with
-/// free evidence, once per reading of tag `tag` per cell; a point of the wide stripe
+/// free evidence, once per reading of tag `tag` per cell and not to a cell that one of
+/// the `later` readings' bands raised ([`update_ring`]); a point of the wide stripe
 /// only to a [`BIG`] cell. Its own loop, specialised to free evidence: no cell gains
 /// occupied evidence, is marked big or resolved, so its loop is shorter than [`add_band`]'s.
 #[inline(never)]
 fn add_free(
     ring: &[RingCell],
-    (tag, from): (u32, (f64, f64)),
+    (tag, later, from): (u32, u32, (f64, f64)),
     (weight, look): (f32, Look),
     p: &Params,
     cells_and_flags: (&mut [Cell], &mut [u8]),
 ) {
-    let limits = (tag, weight, p.occupied_threshold);
+    let limits = (tag, later, weight, p.occupied_threshold);
     update_ring(ring, limits, cells_and_flags, |point, held| {
         if point.wide && held.mark & BIG == 0 {
             return None;
@@ -819,6 +839,10 @@ pub struct EvidenceMap {
     /// The wall that explains each sensor's latest reading, if one does ([`walls`]).
     walls: [Option<walls::Wall>; MAX_SENSORS_IN_RING],
     newest_ns: u64,
+    /// The free sweeps put off by [`Self::insert_deferred`], oldest first; the first
+    /// `n_unswept` are waiting.
+    unswept: [Option<Unswept>; MAX_UNSWEPT],
+    n_unswept: usize,
     /// The platform's cell at the last reading: the window's centre.
     centre: (i32, i32),
     /// The log-odds as the export's percentages ([`percent`]).
@@ -850,6 +874,8 @@ impl EvidenceMap {
             tracks: Box::new([slide::Track::default(); MAX_SENSORS_IN_RING]),
             walls: [None; MAX_SENSORS_IN_RING],
             newest_ns: 0,
+            unswept: [None; MAX_UNSWEPT],
+            n_unswept: 0,
             centre: (0, 0),
             percent: percent::Percent::new(),
         }
@@ -857,6 +883,8 @@ impl EvidenceMap {
 
     /// Takes new settings (a reload); a new grid size or resolution starts a new map.
     pub fn reconfigure(&mut self, config: &Config) {
+        // What was taken under the old settings is swept under them.
+        self.settle();
         let params = Params::of(config);
         let side = config.perception.map.cells_per_side();
         if side != self.side || params.resolution != self.params.resolution {
@@ -958,8 +986,41 @@ impl EvidenceMap {
     /// Takes one reading of `sensor`: range `range_m`, echo at `stamp_ns`, the sensor
     /// at `pose` (odometry frame) then and the platform heading `heading` (rad, the
     /// axes of the walls that may explain it, [`walls`]); the window is centred on
-    /// `platform` (odometry frame). A non-finite range is no evidence.
+    /// `platform` (odometry frame). A non-finite range is no evidence. Its band and
+    /// its free sweep both, and every free sweep put off before it
+    /// ([`Self::insert_deferred`]).
     pub fn insert(
+        &mut self,
+        sensor: u8,
+        range_m: f64,
+        stamp_ns: u64,
+        pose: &Isometry2<f64>,
+        platform: Point2<f64>,
+        heading: f64,
+    ) {
+        self.insert_deferred(sensor, range_m, stamp_ns, pose, platform, heading);
+        self.settle();
+    }
+
+    /// [`Self::insert`], with the free sweep put off until [`Self::settle`]: the
+    /// reading's band (its occupied evidence) is taken now, its free evidence later.
+    ///
+    /// Only occupied evidence raises a threat; free evidence can only lower a cell,
+    /// so it takes threats away or leaves them. And the free sweeps are most of a
+    /// reading's cost (a reading that reads nothing clears its whole cone, some 3,000
+    /// cells, against a band of about 300). So the perception takes a frame's bands
+    /// first, judges the path and hands the threat to the loop, and sweeps the frame's
+    /// free cones after: a new obstacle reaches the hand without waiting for them,
+    /// and what they clear follows one judgement later.
+    ///
+    /// Each reading's free sweep weighs its evidence at its own echo time and passes
+    /// by every cell of its own band, as [`Self::insert`]'s does. What differs is the
+    /// order within the batch: a reading's band sees the map before the free sweeps
+    /// of the readings taken with it (the conflict resolution's peak and the
+    /// moved-in test look at the map as the last settled batch left it), and a free
+    /// sweep passes by the cells of the later readings' bands too, as they were
+    /// raised first. At most [`MAX_UNSWEPT`] sweeps wait; another reading settles them.
+    pub fn insert_deferred(
         &mut self,
         sensor: u8,
         range_m: f64,
@@ -976,6 +1037,11 @@ impl EvidenceMap {
         };
         if !range_m.is_finite() {
             return;
+        }
+        // Room for this reading's sweep, and no wrap of the tags while sweeps wait
+        // (their test of what the later bands raised counts the tags since theirs).
+        if self.n_unswept == MAX_UNSWEPT || self.tag == TAG_MASK {
+            self.settle();
         }
         let p = self.params;
         let r = range_m.max(p.min_range);
@@ -1014,39 +1080,16 @@ impl EvidenceMap {
         let centre = self.cell_of(platform);
         self.centre = centre;
         let window = Window::new(centre, self.side);
-        // The window's first world cell, as a float: the sweep's cells are counted
-        // from it, and their slots are looked up by that count (a cell `u` < side from
-        // the first is at `first_slot + u` modulo the side), tabled again only when
-        // the window has moved.
-        let first = (centre.0 - self.half, centre.1 - self.half);
-        if self.tabled != Some(first) {
-            let n = self.side as i32;
-            let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
-            let wrap = |s: i32| (if s >= n { s - n } else { s }) as u32;
-            for (u, (row, column)) in self.rows.iter_mut().zip(&mut self.columns).enumerate() {
-                *row = wrap(first_slot.0 + u as i32) * n as u32;
-                *column = wrap(first_slot.1 + u as i32);
-            }
-            self.tabled = Some(first);
-        }
-        let rows = std::mem::take(&mut self.rows);
-        let columns = std::mem::take(&mut self.columns);
-        let grid = Sweep::new(
-            first,
-            (2 * self.half + 1) as usize,
-            p.per_metre,
-            (&rows, &columns),
-        );
-        let a = p.half_angle;
+        let (rows, columns, grid_first) = self.take_tables();
+        let grid = self.sweep(grid_first, (&rows, &columns));
         self.decay
             .rebase(stamp_ns, self.cells.iter_mut().map(|c| &mut c.weight));
         let weight = self.decay.weight(stamp_ns);
         let look = self.decay.look(stamp_ns);
         let moved_in = !clear && self.arc_is_free(&window, r, pose, look);
         let step = p.resolution;
-        // Both are only read below, while the cells are written.
+        // Only read below, while the cells are written.
         let mut spare = std::mem::take(&mut self.spare_arc);
-        let arcs = std::mem::take(&mut self.arcs);
         let echo_arcs = std::mem::take(&mut self.echo_arcs);
         let ae = p.echo_half_angle;
         // Conflict resolution, as Moravec & Elfes (1985) weigh an arc's occupied evidence
@@ -1071,11 +1114,6 @@ impl EvidenceMap {
         // The sensor's heading in 256ths of a turn, whole turns ahead so that no point's
         // facing is negative ([`facings`]).
         let facing = pose.rotation.angle() * FACING_PER_RADIAN + 1024.0;
-        // The sensor's position in cells, whence [`add_free`] finds a look's facing.
-        let sensor_cells = (
-            pose.translation.x * p.per_metre,
-            pose.translation.y * p.per_metre,
-        );
         let resolve = p.conflict != Conflict::Off;
         let mut peak = f32::NEG_INFINITY;
         let mut rho = end;
@@ -1133,53 +1171,143 @@ impl EvidenceMap {
             band,
             (&mut self.cells, &mut self.flags),
         );
-        while rho > 0.0 {
-            let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
-            let n = arc_points(a, rho, step);
-            ring.clear();
-            find_free::<false>(
-                arcs.sweep_or(n, evidence_of(&p), &mut spare),
-                (rho, w),
-                pose,
-                &grid,
-                (&self.flags, p.stripe_gamma),
-                &mut ring,
-            );
-            if p.big_echoes {
-                // The wide stripe, beyond the free cone and inside the echo's: only a
-                // big target is heard there, so a big cell there would have been heard.
-                // The stripe is the arc's first and last `edge` points (and the weight
-                // tells exactly which); only big cells take its evidence.
-                let n = arc_points(ae, rho, step);
-                let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
-                let edge =
-                    (ceil_usize((ae - a) / (2.0 * ae) * (n - 1) as f64) + 1).min(n.div_ceil(2));
-                for side in [&arc[..edge], &arc[n - edge..]] {
-                    find_free::<true>(
-                        side,
-                        (rho, w),
-                        pose,
-                        &grid,
-                        (&self.flags, p.stripe_gamma),
-                        &mut ring,
-                    );
-                }
-            }
-            add_free(
-                &ring,
-                (self.tag, sensor_cells),
-                (weight, look),
-                &self.params,
-                (&mut self.cells, &mut self.flags),
-            );
-            rho -= step;
+        self.ring = ring;
+        self.echo_arcs = echo_arcs;
+        self.spare_arc = spare;
+        self.rows = rows;
+        self.columns = columns;
+        if rho > 0.0 {
+            self.unswept[self.n_unswept] = Some(Unswept {
+                rho,
+                pose: *pose,
+                stamp_ns,
+                tag: self.tag,
+                // The sensor's position in cells, whence [`add_free`] finds a look's
+                // facing.
+                sensor_cells: (
+                    pose.translation.x * p.per_metre,
+                    pose.translation.y * p.per_metre,
+                ),
+            });
+            self.n_unswept += 1;
         }
+    }
+
+    /// Whether free sweeps wait for [`Self::settle`].
+    pub fn unsettled(&self) -> bool {
+        self.n_unswept > 0
+    }
+
+    /// Sweeps the free cones put off by [`Self::insert_deferred`], oldest first, in the
+    /// window around the latest reading's platform: a reading's free evidence inside
+    /// its cone up to its band, weighed at its echo time, and not on the cells that
+    /// its own band or a later reading's band raised (so a cell a later echo heard is
+    /// not cleared by an earlier look through it, as that echo came after it).
+    pub fn settle(&mut self) {
+        if self.n_unswept == 0 {
+            return;
+        }
+        let p = self.params;
+        let (rows, columns, grid_first) = self.take_tables();
+        let grid = self.sweep(grid_first, (&rows, &columns));
+        let mut spare = std::mem::take(&mut self.spare_arc);
+        let arcs = std::mem::take(&mut self.arcs);
+        let echo_arcs = std::mem::take(&mut self.echo_arcs);
+        let mut ring = std::mem::take(&mut self.ring);
+        let (a, ae, step) = (p.half_angle, p.echo_half_angle, p.resolution);
+        for k in 0..self.n_unswept {
+            let Some(u) = self.unswept[k].take() else {
+                continue;
+            };
+            let weight = self.decay.weight(u.stamp_ns);
+            let look = self.decay.look(u.stamp_ns);
+            // The tags given since this reading's: the later bands of the batch.
+            let later = self.tag.wrapping_sub(u.tag) & TAG_MASK;
+            let mut rho = u.rho;
+            while rho > 0.0 {
+                let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
+                let n = arc_points(a, rho, step);
+                ring.clear();
+                find_free::<false>(
+                    arcs.sweep_or(n, evidence_of(&p), &mut spare),
+                    (rho, w),
+                    &u.pose,
+                    &grid,
+                    (&self.flags, p.stripe_gamma),
+                    &mut ring,
+                );
+                if p.big_echoes {
+                    // The wide stripe, beyond the free cone and inside the echo's: only a
+                    // big target is heard there, so a big cell there would have been
+                    // heard. The stripe is the arc's first and last `edge` points (and
+                    // the weight tells exactly which); only big cells take its evidence.
+                    let n = arc_points(ae, rho, step);
+                    let arc = echo_arcs.sweep_or(n, evidence_of(&p), &mut spare);
+                    let edge =
+                        (ceil_usize((ae - a) / (2.0 * ae) * (n - 1) as f64) + 1).min(n.div_ceil(2));
+                    for side in [&arc[..edge], &arc[n - edge..]] {
+                        find_free::<true>(
+                            side,
+                            (rho, w),
+                            &u.pose,
+                            &grid,
+                            (&self.flags, p.stripe_gamma),
+                            &mut ring,
+                        );
+                    }
+                }
+                add_free(
+                    &ring,
+                    (u.tag, later, u.sensor_cells),
+                    (weight, look),
+                    &self.params,
+                    (&mut self.cells, &mut self.flags),
+                );
+                rho -= step;
+            }
+        }
+        self.n_unswept = 0;
         self.ring = ring;
         self.arcs = arcs;
         self.echo_arcs = echo_arcs;
         self.spare_arc = spare;
         self.rows = rows;
         self.columns = columns;
+    }
+
+    /// The window whose first world cell is `first`, as a sweep reads it, with the slot
+    /// tables [`Self::take_tables`] took out.
+    fn sweep<'t>(&self, first: (i32, i32), tables: (&'t [u32], &'t [u32])) -> Sweep<'t> {
+        Sweep::new(
+            first,
+            (2 * self.half + 1) as usize,
+            self.params.per_metre,
+            tables,
+        )
+    }
+
+    /// The slot tables of the window around [`Self::centre`] (the storage row's first
+    /// slot and the storage column of each row and column counted from its first
+    /// cell), taken out of the map while a sweep reads them, and that first cell. They
+    /// are tabled again only when the window has moved: a cell `u` < side from the
+    /// first is at `first_slot + u` modulo the side.
+    fn take_tables(&mut self) -> (Vec<u32>, Vec<u32>, (i32, i32)) {
+        let first = (self.centre.0 - self.half, self.centre.1 - self.half);
+        if self.tabled != Some(first) {
+            let n = self.side as i32;
+            let first_slot = (first.0.rem_euclid(n), first.1.rem_euclid(n));
+            let wrap = |s: i32| (if s >= n { s - n } else { s }) as u32;
+            for (u, (row, column)) in self.rows.iter_mut().zip(&mut self.columns).enumerate() {
+                *row = wrap(first_slot.0 + u as i32) * n as u32;
+                *column = wrap(first_slot.1 + u as i32);
+            }
+            self.tabled = Some(first);
+        }
+        (
+            std::mem::take(&mut self.rows),
+            std::mem::take(&mut self.columns),
+            first,
+        )
     }
 
     /// Whether every point of the arc at range `r` of a sensor at `pose` inside the
@@ -2123,6 +2251,117 @@ mod tests {
 
     /// 100,000 values from the workspace's generator, within about ±9,200 and with
     /// their fractions down to 1e-15, for the rounding helpers' tests.
+    /// A reading: the sensor, its range, and the sensor's pose (x, y, heading in °).
+    type Taken = (u8, f64, (f64, f64, f64));
+
+    fn pose_of((x, y, deg): (f64, f64, f64)) -> Isometry2<f64> {
+        Isometry2::new(nalgebra::Vector2::new(x, y), deg.to_radians())
+    }
+
+    /// The log-odds of every cell of the window around the origin, at `now_ns`.
+    fn every_cell(m: &EvidenceMap, now_ns: u64) -> Vec<f32> {
+        let r = m.params.resolution;
+        let h = m.half;
+        let mut out = Vec::new();
+        for ix in -h..=h {
+            for iy in -h..=h {
+                let q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
+                out.push(m.log_odds(q, now_ns));
+            }
+        }
+        out
+    }
+
+    fn readings() -> impl proptest::strategy::Strategy<Value = Vec<Taken>> {
+        proptest::collection::vec(
+            (
+                1u8..=12,
+                0.1f64..6.5,
+                (-0.3f64..0.3, -0.3f64..0.3, -180.0f64..180.0),
+            ),
+            1..=24,
+        )
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// One reading taken deferred and settled is the reading taken whole, cell by
+        /// cell and bit for bit; so is a batch whose sweeps are settled one by one.
+        #[test]
+        fn a_reading_settled_after_its_band_is_the_reading_taken_whole(
+            history in readings(),
+            (sensor, range, at) in (1u8..=12, 0.1f64..6.5, (-0.3f64..0.3, -0.3f64..0.3, -180.0f64..180.0)),
+        ) {
+            let (mut whole, _) = map(2.0);
+            for (k, &(s, r, p)) in history.iter().enumerate() {
+                whole.insert(s, r, k as u64 * 10 * MS, &pose_of(p), Point2::origin(), 0.0);
+            }
+            let mut deferred = whole.clone();
+            let t = history.len() as u64 * 10 * MS;
+            whole.insert(sensor, range, t, &pose_of(at), Point2::origin(), 0.0);
+            deferred.insert_deferred(sensor, range, t, &pose_of(at), Point2::origin(), 0.0);
+            proptest::prop_assert_eq!(deferred.unsettled(), range.max(0.1524) > 0.1524);
+            deferred.settle();
+            proptest::prop_assert!(!deferred.unsettled());
+            proptest::prop_assert!(whole.cells == deferred.cells, "cells differ");
+            proptest::prop_assert!(whole.flags == deferred.flags, "flags differ");
+        }
+
+        /// A batch's free sweeps only lower cells: the map before they are settled holds
+        /// every cell at least as likely occupied as after, so a threat judged then is
+        /// never missing an obstacle the settled map has.
+        #[test]
+        fn settling_a_batch_only_lowers_its_cells(history in readings(), batch in readings()) {
+            let (mut m, _) = map(2.0);
+            for (k, &(s, r, p)) in history.iter().enumerate() {
+                m.insert(s, r, k as u64 * 10 * MS, &pose_of(p), Point2::origin(), 0.0);
+            }
+            let t0 = history.len() as u64 * 10 * MS;
+            for (k, &(s, r, p)) in batch.iter().enumerate() {
+                m.insert_deferred(s, r, t0 + k as u64 * MS, &pose_of(p), Point2::origin(), 0.0);
+            }
+            let now = t0 + 50 * MS;
+            let early = every_cell(&m, now);
+            m.settle();
+            let settled = every_cell(&m, now);
+            // (Within rounding: a cell a sweep touches is decayed to the sweep's echo
+            // time and then on, the same in exact arithmetic, e^−a·e^−b = e^−(a+b).)
+            for (i, (e, s)) in early.iter().zip(&settled).enumerate() {
+                proptest::prop_assert!(*s <= e + 1e-6, "cell {}: {} early, {} settled", i, e, s);
+            }
+        }
+    }
+
+    #[test]
+    fn a_free_sweep_put_off_passes_by_a_band_raised_after_it() {
+        // A sensor at the origin reads 3 m ahead, its sweep put off; another, 0.5 m to
+        // the side and turned in, hears something at 1 m that lies inside the first
+        // cone. Settled, the second echo's band is what it would be alone: the first
+        // look, which came before it, does not clear it.
+        let (mut batch, config) = map(2.0);
+        let (mut alone, _) = map(2.0);
+        let side = pose_of((0.0, -0.5, 30.0));
+        batch.insert_deferred(1, 3.0, 0, &Isometry2::identity(), Point2::origin(), 0.0);
+        batch.insert_deferred(2, 1.0, MS, &side, Point2::origin(), 0.0);
+        batch.settle();
+        alone.insert(2, 1.0, MS, &side, Point2::origin(), 0.0);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        let on_band = side * Point2::new(1.0 + config.perception.map.band / 2.0, 0.0);
+        assert!(
+            on_band.x < 2.5 && on_band.y.abs() < on_band.x * 0.5,
+            "{on_band}"
+        );
+        let (b, a) = (
+            batch.log_odds(on_band, 2 * MS),
+            alone.log_odds(on_band, 2 * MS),
+        );
+        assert!(a >= occupied, "{a}");
+        assert_eq!(b, a);
+        // And the first look's free evidence is there, nearer than the band.
+        assert!(batch.log_odds(Point2::new(0.6, 0.0), 2 * MS) < 0.0);
+    }
+
     fn random_values(seed: u64) -> impl Iterator<Item = f64> {
         let mut rng = crate::sim::rng::SplitMix64::new(seed);
         (0..100_000).map(move |_| (rng.next_u64() as i64 as f64) * 1e-15)

@@ -66,6 +66,10 @@ pub enum Entry {
         at_ns: u64,
         /// When the evaluation ran (ns).
         now_ns: u64,
+        /// Judged before the map was settled: the frames' echoes without their free
+        /// sweeps ([`crate::perception::stage::PerceptionStage::evaluate_early`]);
+        /// the settled evaluation follows.
+        early: bool,
     },
     /// A force sample the loop published.
     Force(ForceSample),
@@ -115,7 +119,16 @@ pub fn entry_json(entry: &Entry) -> serde_json::Value {
         }
         Entry::TwistRefused { received_ns } => json!({"t": received_ns, "k": "twist_refused"}),
         Entry::Link { up, at_ns } => json!({"t": at_ns, "k": "link", "up": up}),
-        Entry::Eval { at_ns, now_ns } => json!({"t": at_ns, "k": "eval", "now": now_ns}),
+        Entry::Eval {
+            at_ns,
+            now_ns,
+            early: false,
+        } => json!({"t": at_ns, "k": "eval", "now": now_ns}),
+        Entry::Eval {
+            at_ns,
+            now_ns,
+            early: true,
+        } => json!({"t": at_ns, "k": "eval", "now": now_ns, "early": true}),
         Entry::Force(s) => json!({
             "t": s.stamp_ns, "k": "force", "seq": s.seq, "magnitude": s.magnitude_n,
             "force": s.force_n, "flags": s.flags, "law": s.law, "path_length": s.path_length_m,

@@ -57,8 +57,14 @@ pub enum Item {
     TwistRefused,
     /// The link came up or went down.
     Link(bool),
-    /// The perception stage evaluated at `now` and handed over then.
-    Eval(u64),
+    /// The perception stage evaluated at `now` and handed over then: `early`, before
+    /// the map was settled (the frames' echoes alone), or settled.
+    Eval {
+        /// When the evaluation ran (ns).
+        now: u64,
+        /// Judged before the map was settled.
+        early: bool,
+    },
     /// The loop ticked then and published this sample.
     Force(RecordedForce),
 }
@@ -135,7 +141,11 @@ impl Recording {
                 Some("twist") => Item::Twist(Twist::new(num("vx")?, num("vy")?, num("wz")?)),
                 Some("twist_refused") => Item::TwistRefused,
                 Some("link") => Item::Link(v["up"].as_bool().ok_or_else(|| bad(i, "no up"))?),
-                Some("eval") => Item::Eval(v["now"].as_u64().ok_or_else(|| bad(i, "no now"))?),
+                Some("eval") => Item::Eval {
+                    now: v["now"].as_u64().ok_or_else(|| bad(i, "no now"))?,
+                    // Absent in recordings from before the early evaluation.
+                    early: v["early"].as_bool().unwrap_or(false),
+                },
                 Some("force") => Item::Force(RecordedForce {
                     seq: v["seq"].as_u64().ok_or_else(|| bad(i, "no seq"))?,
                     magnitude: num("magnitude")?,
@@ -193,7 +203,12 @@ pub fn replay(rec: &Recording, pace: bool) -> Vec<Replayed> {
             Item::Twist(twist) => stage.twist(*twist, *t),
             Item::TwistRefused => stage.twist_refused(),
             Item::Link(up) => stage.link(*up),
-            Item::Eval(now) => snapshot = stage.evaluate(*now),
+            Item::Eval { now, early: false } => snapshot = stage.evaluate(*now),
+            Item::Eval { now, early: true } => {
+                if let Some(early) = stage.evaluate_early(*now) {
+                    snapshot = early;
+                }
+            }
             Item::Force(recorded) => {
                 let dt = last_tick.map_or(period_ns, |p| t - p) as f64 * 1e-9;
                 last_tick = Some(*t);
@@ -207,4 +222,51 @@ pub fn replay(rec: &Recording, pace: bool) -> Vec<Replayed> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Item, Recording};
+    use crate::tools::record::{Entry, entry_json};
+
+    #[test]
+    fn an_early_evaluation_is_recorded_as_such_and_an_old_one_reads_settled() {
+        let line = |entry: Entry| entry_json(&entry).to_string();
+        let text = [
+            serde_json::json!({"hapticd_record": 1, "config": ""}).to_string(),
+            line(Entry::Eval {
+                at_ns: 10,
+                now_ns: 9,
+                early: true,
+            }),
+            line(Entry::Eval {
+                at_ns: 20,
+                now_ns: 19,
+                early: false,
+            }),
+            // As recordings from before the early evaluation hold it.
+            r#"{"t":30,"k":"eval","now":29}"#.to_owned(),
+        ]
+        .join("\n")
+            + "\n";
+        let rec = Recording::parse(&text).unwrap();
+        let evals: Vec<&Item> = rec.entries.iter().map(|(_, i)| i).collect();
+        assert_eq!(
+            evals,
+            [
+                &Item::Eval {
+                    now: 9,
+                    early: true
+                },
+                &Item::Eval {
+                    now: 19,
+                    early: false
+                },
+                &Item::Eval {
+                    now: 29,
+                    early: false
+                },
+            ]
+        );
+    }
 }
