@@ -138,6 +138,9 @@ fn measure(ctx: &Ctx, o: &Options, settings: &DaemonSettings) -> Result<Measured
     })
 }
 
+/// How far above the floor frame→force may be at p50 and p99 (SPEC §14).
+const GOAL_OVER_FLOOR: f64 = 1.2;
+
 /// The perception of the reference run: the per-reading references of SPEC §7.3
 /// (exact + worst_case with the trim), in place of the evidence map.
 const READINGS: &str = "[perception]\nmode = \"readings\"\n";
@@ -188,7 +191,8 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
          (`perception.mode = \"readings\"`, next rows) inside the daemon is p50 {:.0} µs, \
          p99 {:.0} µs, and across processes p50 {:.0} µs, p99 {:.0} µs (the feed's frame holds \
          all {} sensors, and the {} that hear nothing each clear their cone out to \
-         `perception.map.reliable_range`). The hand-over from the ingest thread to the \
+         `perception.map.reliable_range`: the map hands the loop the frame's echoes first and \
+         sweeps the cones after, `EvidenceMap::insert_deferred`). The hand-over from the ingest thread to the \
          perception thread on the other CPU: with both on one CPU (`rt.input_cpu = 0`) inside \
          the daemon is p50 {:.0} µs. The rest is the pty's hand-over to the reader (a kernel \
          worker) and the subscriber's poll (load average {} at the end, on {} cores)",
@@ -205,9 +209,11 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
     let mut rows = Vec::new();
+    // SPEC §14: within 1.2× of the floor at p50 and p99 (0.6 and 1.188 ms).
+    let goal = |q: f64| Some(GOAL_OVER_FLOOR * floor(q));
     for (name, q, ours, goal) in [
-        ("p50", 0.5, p.p50, Some(600_000.0)),
-        ("p99", 0.99, p.p99, Some(1_100_000.0)),
+        ("p50", 0.5, p.p50, goal(0.5)),
+        ("p99", 0.99, p.p99, goal(0.99)),
         ("p99.9", 0.999, p.p999, None),
     ] {
         let figure = format!(
@@ -223,7 +229,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                 ours_s,
                 ref_s,
                 r,
-                format!("≤ {:.1} ms", g / 1e6),
+                format!("≤ {GOAL_OVER_FLOOR}× the floor, {:.3} ms", g / 1e6),
                 ours <= g,
                 why.clone(),
             ),

@@ -125,9 +125,18 @@ impl Pipeline {
         self.bytes = cluttered_wire_frame(self.seq);
     }
 
-    /// One frame: its bytes decoded, taken and judged 50 ms after the last; returns
-    /// the snapshot the haptic loop would get.
+    /// One frame: its bytes decoded, taken and judged 50 ms after the last, as the
+    /// daemon's perception thread does it (the early snapshot of its echoes when the
+    /// map has free evidence to sweep, then the settled one); returns the settled
+    /// snapshot.
     pub fn frame(&mut self) -> Snapshot {
+        self.frame_marked(|| {})
+    }
+
+    /// [`Self::frame`], calling `handed` where the daemon hands the loop its first
+    /// snapshot of the frame: after the early evaluation, or for a frame with nothing
+    /// to settle after the only one.
+    pub fn frame_marked(&mut self, mut handed: impl FnMut()) -> Snapshot {
         self.now_ns += FRAME_NS;
         let now = self.now_ns;
         let stage = &mut self.stage;
@@ -138,7 +147,15 @@ impl Pipeline {
         });
         // The twist comes with every frame, so the readings stay on the path.
         stage.twist(Twist::new(0.4, 0.0, 0.4), now);
-        stage.evaluate(now)
+        let early = black_box(stage.evaluate_early(now)).is_some();
+        if early {
+            handed();
+        }
+        let settled = stage.evaluate(now);
+        if !early {
+            handed();
+        }
+        settled
     }
 
     /// The threat of the last frame.
@@ -276,6 +293,8 @@ const FIFO_PRIORITY: u8 = 1;
 fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow::Result<Section> {
     let combos = [Combo::MAP, Combo::EXACT_WORST_CASE, Combo::THESIS_AXIS];
     let mut hists = [stats::histogram(), stats::histogram(), stats::histogram()];
+    // Wire bytes → the first snapshot handed to the loop, per combination.
+    let mut firsts = [stats::histogram(), stats::histogram(), stats::histogram()];
     let mut pipes = combos.map(Pipeline::new);
     let timer = {
         let mut h = stats::histogram();
@@ -296,13 +315,19 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
                 per_block
             ));
         }
-        for (p, h) in pipes.iter_mut().zip(hists.iter_mut()) {
+        for ((p, h), first) in pipes
+            .iter_mut()
+            .zip(hists.iter_mut())
+            .zip(firsts.iter_mut())
+        {
             let mut start = monotonic_ns();
             for _ in 0..per_block {
                 let t0 = monotonic_ns();
-                black_box(p.frame());
+                let mut handed = t0;
+                black_box(p.frame_marked(|| handed = monotonic_ns()));
                 let t1 = monotonic_ns();
                 stats::record(h, t1 - t0);
+                stats::record(first, handed - t0);
                 p.advance();
                 if t1 - start >= STRETCH_NS {
                     std::thread::sleep(REST);
@@ -316,24 +341,23 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
     let fps = combos.map(|c| frames_per_second(c, o.throughput_secs));
     let [m, a, b] = hists.each_ref().map(Pcts::of);
     let [fm, fa, fb] = fps;
+    // A combination's p50 and p99 per frame, in µs.
+    let p50_p99 = |combo: Combo, p: &Pcts| {
+        format!(
+            "{}: p50 {:.2} µs, p99 {:.2} µs",
+            combo.name(),
+            p.p50 / 1e3,
+            p.p99 / 1e3
+        )
+    };
     let mut section = Section {
         title: "Processing per frame".into(),
         ..Section::default()
     };
     section.rows.push(Row::new(
         "the evidence map, one 12-reading frame, wire bytes → threat, p99",
-        format!(
-            "{}: p50 {:.2} µs, p99 {:.2} µs",
-            combos[0].name(),
-            m.p50 / 1e3,
-            m.p99 / 1e3
-        ),
-        format!(
-            "{}: p50 {:.2} µs, p99 {:.2} µs",
-            combos[1].name(),
-            a.p50 / 1e3,
-            a.p99 / 1e3
-        ),
+        p50_p99(combos[0], &m),
+        p50_p99(combos[1], &a),
         format!("p99 {}", times(ratio(m.p99, a.p99))),
         "map + exact p99 ≤ 250 µs",
         m.p99 <= 250_000.0,
@@ -346,20 +370,18 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
             crate::machine::loadavg()
         ),
     ));
+    let [fm_first, fa_first] = [&firsts[0], &firsts[1]].map(Pcts::of);
+    section.rows.push(Row::info(
+        "the evidence map, wire bytes → the first snapshot handed to the loop (the frame's \
+         echoes; its free sweeps follow), p99",
+        p50_p99(combos[0], &fm_first),
+        p50_p99(combos[1], &fa_first),
+        format!("p99 {}", times(ratio(fm_first.p99, fa_first.p99))),
+    ));
     section.rows.push(Row::new(
         "processing of one 12-reading frame, wire bytes → threat, p99",
-        format!(
-            "{}: p50 {:.2} µs, p99 {:.2} µs",
-            combos[1].name(),
-            a.p50 / 1e3,
-            a.p99 / 1e3
-        ),
-        format!(
-            "{}: p50 {:.2} µs, p99 {:.2} µs",
-            combos[2].name(),
-            b.p50 / 1e3,
-            b.p99 / 1e3
-        ),
+        p50_p99(combos[1], &a),
+        p50_p99(combos[2], &b),
         format!("p99 {}", times(ratio(a.p99, b.p99))),
         "exact + worst_case p99 ≤ 20 µs",
         a.p99 <= 20_000.0,
@@ -404,7 +426,10 @@ fn measure(o: Options, heap_ops: Option<&dyn Fn() -> u64>, fifo: bool) -> anyhow
         "Per frame: the COBS bytes of one RANGE frame with all 12 sensors of a cluttered room \
          (`cluttered_frame`) through `Decoder::feed`, `PerceptionStage::frame`, a twist of \
          (0.4 m/s, 0, 0.4 rad/s) and `PerceptionStage::evaluate` (dead reckoning, every reading in \
-         its beam, judged against the swept path, the threat ranked), frames 50 ms apart. The \
+         its beam, judged against the swept path, the threat ranked), frames 50 ms apart; with \
+         the map, `PerceptionStage::evaluate_early` first, on the frame's echoes before its free \
+         sweeps, as the daemon's perception thread does (the snapshot the loop is handed first: \
+         its own row, the whole frame's cost is the goal's). The \
          default configuration otherwise: 15 arc points, free-space trim on, pattern C. Timed one \
          frame at a time with CLOCK_MONOTONIC (timer overhead p50 {:.0} ns, included); {} frames \
          per combination in {} alternating blocks, one thread, {}, with a 50 ms rest after \
