@@ -214,7 +214,9 @@ impl Perception {
     /// The threat as the map reads before it is settled: the bands of the frames
     /// taken since the last evaluation, without their free sweeps. Free evidence only
     /// takes threats away, so this threat is never later along the path than the
-    /// settled one ([`EvidenceMap::insert_deferred`]); it is what the loop is handed
+    /// settled one, to within a cell (an occupied cell is judged at its centre, an
+    /// unknown arc point where it lies; [`EvidenceMap::insert_deferred`]); it is what
+    /// the loop is handed
     /// first. It leaves the hold as it is (the settled evaluation tells it), and the
     /// obstacles are the early ones until then.
     pub fn evaluate_early(&mut self, now_ns: u64) -> Option<Threat> {
