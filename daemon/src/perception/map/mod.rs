@@ -425,22 +425,76 @@ impl<'t> Sweep<'t> {
     /// holds it.
     #[inline(always)]
     fn cell(&self, q: Point2<f64>) -> Option<(usize, u32)> {
-        // The cell counted from the window's corner: in the window iff both lie in
-        // [0, span) (a NaN in neither), and then truncation is the floor.
-        let u = (
+        self.counted(
             q.x * self.per_metre - self.corner.0,
             q.y * self.per_metre - self.corner.1,
-        );
-        if !(u.0 >= 0.0 && u.0 < self.span && u.1 >= 0.0 && u.1 < self.span) {
+        )
+    }
+
+    /// The ring of radius `rho` (m) of a sensor at `pose` (odometry frame), as a map
+    /// from a direction off its beam axis to its cell: the rotation, the radius and the
+    /// cells per metre in one matrix, so a point costs four products and four sums
+    /// (against eight and six through the pose, the point and [`Self::cell`]; the
+    /// cells differ only where a point lies within rounding of a cell's edge).
+    fn ring(&self, pose: &Isometry2<f64>, rho: f64) -> RingCells<'_> {
+        let k = rho * self.per_metre;
+        let (re, im) = (pose.rotation.re, pose.rotation.im);
+        RingCells {
+            m: [
+                [
+                    re * k,
+                    -im * k,
+                    pose.translation.x * self.per_metre - self.corner.0,
+                ],
+                [
+                    im * k,
+                    re * k,
+                    pose.translation.y * self.per_metre - self.corner.1,
+                ],
+            ],
+            grid: self,
+        }
+    }
+
+    /// The storage slot and [`key`] of the cell `u` (in cells from the window's
+    /// corner), if the window holds it.
+    #[inline(always)]
+    fn counted(&self, u0: f64, u1: f64) -> Option<(usize, u32)> {
+        // In the window iff both lie in [0, span) (a NaN in neither), and then
+        // truncation is the floor.
+        if !(u0 >= 0.0 && u0 < self.span && u1 >= 0.0 && u1 < self.span) {
             return None;
         }
         // SAFETY: both lie in [0, span), and span ≤ 801 fits an i32; the slot tables
         // are at least `span` long ([`Self::new`]), so the indices are in bounds.
-        let (a0, a1) = unsafe { (u.0.to_int_unchecked::<i32>(), u.1.to_int_unchecked::<i32>()) };
+        let (a0, a1) = unsafe { (u0.to_int_unchecked::<i32>(), u1.to_int_unchecked::<i32>()) };
         let slot = unsafe {
             self.rows.get_unchecked(a0 as usize) + self.columns.get_unchecked(a1 as usize)
         };
         Some((slot as usize, key(self.first.0 + a0, self.first.1 + a1)))
+    }
+}
+
+/// One ring of a sweep as a map from a direction off the beam axis to the cell it
+/// crosses ([`Sweep::ring`]).
+#[derive(Debug, Clone, Copy)]
+struct RingCells<'t> {
+    /// Two rows: the sensor's rotation scaled by the ring's radius in cells, and (last
+    /// column) the sensor's position in cells from the window's corner.
+    m: [[f64; 3]; 2],
+    grid: &'t Sweep<'t>,
+}
+
+impl RingCells<'_> {
+    /// The storage slot and [`key`] of the cell the ring crosses in direction `dir`
+    /// (cos θ, sin θ) off the beam axis, if the window holds it.
+    #[inline(always)]
+    fn cell(&self, dir: (f64, f64)) -> Option<(usize, u32)> {
+        let [a, b] = self.m;
+        self.grid.counted(
+            a[0] * dir.0 + a[1] * dir.1 + a[2],
+            b[0] * dir.0 + b[1] * dir.1 + b[2],
+        )
     }
 }
 
@@ -720,10 +774,10 @@ fn apart(facing: u8, mark: u32) -> u8 {
 /// with weight (the cone's edges, γ ≤ 0, carry nothing); in the wide stripe (`STRIPE`
 /// true) only the points of positive weight below `edge_gamma` (γ at the free cone's
 /// edge) whose cell is [`BIG`] in `flags`, marked `wide`. Apart from
-/// [`EvidenceMap::insert`]'s other loops, so its loop keeps the pose and the window in
-/// registers (the same arithmetic, bit for bit), and one copy for each kind of ring,
-/// so neither tests the other's conditions; it writes into the ring's reserved room,
-/// without a capacity check per point.
+/// [`EvidenceMap::insert`]'s other loops, so its loop keeps the ring's map to cells
+/// ([`Sweep::ring`]) in registers, and one copy for each kind of ring, so neither tests
+/// the other's conditions; it writes into the ring's reserved room, without a
+/// capacity check per point.
 #[inline(never)]
 fn find_free<const STRIPE: bool>(
     arc: &[SweepPoint],
@@ -733,23 +787,28 @@ fn find_free<const STRIPE: bool>(
     (flags, edge_gamma): (&[u8], f64),
     ring: &mut Vec<RingCell>,
 ) {
+    // The points that carry evidence: in the free cone every point of positive
+    // weight, in a side of the stripe those below the free cone's edge too. γ rises
+    // towards the axis, so they are one run of the arc (of a side, where it only
+    // rises or only falls), found from its ends.
+    let carries = |p: &SweepPoint| p.gamma > 0.0 && (!STRIPE || p.gamma < edge_gamma);
+    let first = arc.iter().position(carries).unwrap_or(arc.len());
+    let last = arc.iter().rposition(carries).map_or(first, |i| i + 1);
+    let arc = &arc[first..last];
+    debug_assert!(arc.iter().all(carries), "the carrying points are one run");
     ring.reserve(arc.len());
     let start = ring.len();
     let room = &mut ring.spare_capacity_mut()[..arc.len()];
     let mut found = 0;
+    let to_cells = grid.ring(pose, rho);
     for point in arc {
-        if !(point.gamma > 0.0 && (!STRIPE || point.gamma < edge_gamma)) {
-            continue;
-        }
-        let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
-        let Some((slot, key)) = grid.cell(q) else {
+        let Some((slot, key)) = to_cells.cell(point.dir) else {
             continue;
         };
         if STRIPE && flags[slot] & IS_BIG == 0 {
             continue;
         }
-        // At most one cell per point: `found` < `arc.len()`, the room's length.
-        room[found].write(RingCell {
+        let cell = RingCell {
             slot: slot as u32,
             key,
             // (free · γ) · w, as it always was (γ_D in the stripe).
@@ -757,7 +816,10 @@ fn find_free<const STRIPE: bool>(
             wide: STRIPE,
             // Found only where it is needed, by [`add_free`].
             facing: 0,
-        });
+        };
+        // SAFETY: at most one cell per point, so `found` < `arc.len()`, the room's
+        // length.
+        unsafe { room.get_unchecked_mut(found) }.write(cell);
         found += 1;
     }
     // SAFETY: the first `found` cells of the room, just past the old length, are written.
@@ -2286,6 +2348,42 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// A free ring's folded map to cells ([`super::Sweep::ring`]) finds the cell
+        /// that the sensor's pose and the point find ([`super::Sweep::cell`]), for
+        /// every point of every arc size, wherever the window lies, but for points
+        /// within rounding of a cell's edge (or of the window's).
+        #[test]
+        fn a_rings_folded_map_finds_the_cells_of_its_points(
+            x in -300.0f64..300.0,
+            y in -300.0f64..300.0,
+            heading in -7.0f64..7.0,
+            rho in 0.01f64..4.2,
+            shift in (-40i32..40, -40i32..40),
+        ) {
+            use super::{SweepPoint, arcs};
+            let (m, _) = map(2.0);
+            let side = m.side;
+            let tables: Vec<u32> = (0..side as u32).collect();
+            let centre = m.cell_of(Point2::new(x, y));
+            let first = (centre.0 - m.half + shift.0, centre.1 - m.half + shift.1);
+            let grid = m.sweep(first, (&tables, &tables));
+            let pose = Isometry2::new(nalgebra::Vector2::new(x, y), heading);
+            let ring = grid.ring(&pose, rho);
+            let k = m.params.per_metre;
+            for n in [2, 3, 17, 86, 169] {
+                let mut arc: Vec<SweepPoint> = Vec::new();
+                arcs::sweep_into(0.6, n, super::evidence_of(&m.params), &mut arc);
+                for point in &arc {
+                    let q = pose * Point2::new(rho * point.dir.0, rho * point.dir.1);
+                    let near_edge = |v: f64| (v - v.round()).abs() < 1e-6;
+                    if near_edge(q.x * k) || near_edge(q.y * k) {
+                        continue;
+                    }
+                    proptest::prop_assert_eq!(ring.cell(point.dir), grid.cell(q));
+                }
+            }
+        }
 
         /// A batch's free sweeps only lower cells: the map before they are settled holds
         /// every cell at least as likely occupied as after, so a threat judged then is
