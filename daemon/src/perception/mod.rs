@@ -216,9 +216,8 @@ impl Perception {
     /// takes threats away, so this threat is never later along the path than the
     /// settled one, to within a cell (an occupied cell is judged at its centre, an
     /// unknown arc point where it lies; [`EvidenceMap::insert_deferred`]); it is what
-    /// the loop is handed
-    /// first. It leaves the hold as it is (the settled evaluation tells it), and the
-    /// obstacles are the early ones until then.
+    /// the loop is handed first. It leaves the hold as it is (the settled evaluation
+    /// tells it), and the obstacles are the early ones until then.
     pub fn evaluate_early(&mut self, now_ns: u64) -> Option<Threat> {
         self.judge_paths(now_ns)
     }

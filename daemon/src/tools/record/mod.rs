@@ -122,13 +122,15 @@ pub fn entry_json(entry: &Entry) -> serde_json::Value {
         Entry::Eval {
             at_ns,
             now_ns,
-            early: false,
-        } => json!({"t": at_ns, "k": "eval", "now": now_ns}),
-        Entry::Eval {
-            at_ns,
-            now_ns,
-            early: true,
-        } => json!({"t": at_ns, "k": "eval", "now": now_ns, "early": true}),
+            early,
+        } => {
+            let mut v = json!({"t": at_ns, "k": "eval", "now": now_ns});
+            // Only when set, so a settled evaluation reads as before the field.
+            if *early {
+                v["early"] = json!(true);
+            }
+            v
+        }
         Entry::Force(s) => json!({
             "t": s.stamp_ns, "k": "force", "seq": s.seq, "magnitude": s.magnitude_n,
             "force": s.force_n, "flags": s.flags, "law": s.law, "path_length": s.path_length_m,
