@@ -249,6 +249,29 @@ impl TwistOut {
     }
 }
 
+/// The daemon's side of `<prefix>/map`: the publisher, and the service, whose
+/// subscribers are counted so that the map is exported only while someone reads it (as
+/// nav2's costmap publisher prepares its grid only for a subscription). Exporting reads
+/// every cell of the window, a tenth of the perception thread's time on the simulator
+/// (`perf record -t <hapticd-percept>`), for a viewer or a ROS 2 bridge that may not run.
+pub struct MapOut {
+    publisher: Pub<MapSample>,
+    service: PortFactory<ipc::Service, MapSample, ()>,
+}
+
+impl MapOut {
+    /// How many subscribers the service has now: a read of its shared state, no
+    /// system call.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// Publishes one map.
+    pub fn send(&self, sample: &MapSample) -> Result<(), IpcError> {
+        publish(&self.publisher, *sample)
+    }
+}
+
 /// The daemon's side of a twist service (`<prefix>/twist` or `<prefix>/command`): the
 /// subscriber, and a listener woken by the publishers' notifications.
 pub struct TwistIn {
@@ -649,10 +672,7 @@ impl Ipc {
         qos: Qos,
     ) -> Result<Pub<T>, IpcError> {
         let (service, factory) = self.service::<T>(which, qos)?;
-        factory
-            .publisher_builder()
-            .create()
-            .map_err(|source| IpcError::Publisher { service, source })
+        publisher_of(service, &factory)
     }
 
     fn subscriber<T: Debug + ZeroCopySend + 'static>(
@@ -688,8 +708,12 @@ impl Ipc {
     }
 
     /// The publisher of `<prefix>/map`.
-    pub fn map_publisher(&self) -> Result<Pub<MapSample>, IpcError> {
-        self.publisher(services::MAP, services::MAP_QOS)
+    pub fn map_publisher(&self) -> Result<MapOut, IpcError> {
+        let (name, service) = self.service::<MapSample>(services::MAP, services::MAP_QOS)?;
+        Ok(MapOut {
+            publisher: publisher_of(name, &service)?,
+            service,
+        })
     }
 
     /// A subscriber of `<prefix>/map`.
@@ -802,6 +826,17 @@ impl Ipc {
     pub fn twist_subscriber(&self) -> Result<Sub<TwistSample>, IpcError> {
         self.subscriber(services::TWIST, services::TWIST_QOS)
     }
+}
+
+/// A publisher of the service `factory` opened, named `service` in its errors.
+fn publisher_of<T: Debug + ZeroCopySend + 'static>(
+    service: String,
+    factory: &PortFactory<ipc::Service, T, ()>,
+) -> Result<Pub<T>, IpcError> {
+    factory
+        .publisher_builder()
+        .create()
+        .map_err(|source| IpcError::Publisher { service, source })
 }
 
 /// Publishes one sample by value: loans shared memory, writes it in place, sends; the

@@ -24,8 +24,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 use triple_buffer::Input;
 
-/// The evidence map goes out on `<prefix>/map` at most this often (ns): 5 Hz is what
-/// a viewer draws, and a 64 KiB copy per frame would be waste.
+/// The evidence map goes out on `<prefix>/map` at most this often (ns), and only while
+/// the service has a subscriber ([`crate::ipc::MapOut`]): 5 Hz is what a viewer draws,
+/// and a 64 KiB copy per frame would be waste. A subscriber that connects gets the next
+/// map within this (the first at the next evaluation), and none is exported while
+/// nobody reads them; so the first map it sees is one computed for it (its `seq` counts
+/// the maps exported).
 const MAP_EVERY_NS: u64 = 200_000_000;
 
 /// Longest sleep without input, so a shutdown is noticed.
@@ -274,6 +278,7 @@ impl PerceptionThread {
             }
             if self.config.perception.mode == PerceptionMode::Map
                 && now.saturating_sub(map_published_ns) >= MAP_EVERY_NS
+                && map_out.subscribers() > 0
             {
                 map_published_ns = now;
                 let perception = stage.perception();
@@ -282,7 +287,7 @@ impl PerceptionThread {
                     .export(now, &perception.pose_at(now), &mut map_sample);
                 map_sample.seq += 1;
                 map_sample.range_seq = snap.frame_seq;
-                if publish(&map_out, *map_sample).is_err() {
+                if map_out.send(&map_sample).is_err() {
                     Counters::bump(&self.counters.publish_failures);
                 }
             }
