@@ -9,7 +9,12 @@
 //! - **nothing true**: the oracle had no threat at all, against a true threat that was
 //!   weaker than ours;
 //! - **occupied**: our threat was an occupied cell of the evidence map, against an
-//!   unknown point on a current reading's arc (the worst case over the arc).
+//!   unknown point on a current reading's arc (the worst case over the arc);
+//! - where the oracle has a threat too, how much nearer along the path ours is:
+//!   **nearer > 5 cm**, **2–5 cm**, or **level** (within 2 cm, or farther: the force
+//!   differs by the presence or the speed, not the distance); and **faded**: the
+//!   oracle's presence is lower than ours by more than 0.05, which is where the two
+//!   holds' speed memories part (the oracle's faded while ours was held).
 //!
 //! Its last columns score the oracle's force as if it were delivered: its most onsets
 //! in one approach, and the runs where that exceeds one. An oracle that pulses is the
@@ -33,6 +38,10 @@ struct Causes {
     nothing_true: u64,
     occupied: u64,
     arc: u64,
+    nearer_far: u64,
+    nearer: u64,
+    level: u64,
+    faded: u64,
     /// The oracle's own most onsets in one approach, and its runs with more than one.
     oracle_onsets: u32,
     oracle_pulsing: u32,
@@ -47,6 +56,10 @@ impl Causes {
         self.nothing_true += o.nothing_true;
         self.occupied += o.occupied;
         self.arc += o.arc;
+        self.nearer_far += o.nearer_far;
+        self.nearer += o.nearer;
+        self.level += o.level;
+        self.faded += o.faded;
         self.oracle_onsets = self.oracle_onsets.max(o.oracle_onsets);
         self.oracle_pulsing += o.oracle_pulsing;
         self.runs += o.runs;
@@ -61,10 +74,14 @@ impl Causes {
             }
         };
         format!(
-            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {}/{} |",
+            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {}/{} |",
             pct(self.phantom, self.ticks),
             pct(self.held, self.phantom),
             pct(self.nothing_true, self.phantom),
+            pct(self.nearer_far, self.phantom),
+            pct(self.nearer, self.phantom),
+            pct(self.level, self.phantom),
+            pct(self.faded, self.phantom),
             pct(self.occupied, self.phantom),
             pct(self.arc, self.phantom),
             self.oracle_onsets,
@@ -93,6 +110,17 @@ fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::
             continue;
         };
         c.held += u64::from(threat.held);
+        if let Some(truth) = verdict.threat {
+            let ahead = truth.path_length_m - threat.path_length_m;
+            if ahead > 0.05 {
+                c.nearer_far += 1;
+            } else if ahead > 0.02 {
+                c.nearer += 1;
+            } else {
+                c.level += 1;
+            }
+            c.faded += u64::from(truth.presence + 0.05 < threat.presence);
+        }
         let now = EPOCH_NS + run.sim().time_ns();
         let at = run.perception().pose_at(now) * threat.point;
         if run.perception().map().log_odds(at, now) >= threshold {
@@ -114,9 +142,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "config.toml".into());
     let base = Config::load(Path::new(&path)).map_err(|e| format!("{path}: {e}"))?;
     println!(
-        "| scenario | phantom % of ticks | held % | nothing true % | occupied cell % | arc point % | oracle's most onsets/approach | runs whose oracle pulses |"
+        "| scenario | phantom % of ticks | held % | nothing true % | nearer > 5 cm % | nearer 2–5 cm % | level % | faded % | occupied cell % | arc point % | oracle's most onsets/approach | runs whose oracle pulses |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut all = Causes::default();
     for name in Scenario::list_in(Path::new(BUILTIN_DIR)) {
         let mut one = Causes::default();
