@@ -101,7 +101,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (91, 176),
+        (95, 176),
         "update the README's account"
     );
     // The README gives that count twice: in its status table and in the account.

@@ -77,6 +77,15 @@ pub struct MapConfig {
     /// such a sensor's reading is longer than that, by the band, the point is not
     /// judged as an unknown point of the arc (`perception/map/lookouts.rs`).
     pub cross_check: bool,
+    /// Whether an occupied cell is judged where the current reading of the sensor that
+    /// raised it puts the surface. A cell whose centre lies nearer to that sensor than
+    /// the reading's range, by at most half a cell (the reading's arc crosses the cell),
+    /// is judged on the arc, along the ray through its centre, rather than at its
+    /// centre: the reading says nothing in its cone is nearer than its range, so what
+    /// occupies the cell lies at the range. Without it a cell's quantisation put the
+    /// obstacle up to half a cell short of the echo, which at the steep end of a law is
+    /// newtons against the truth (`perception/map/mod.rs`, README).
+    pub judge_at_range: bool,
     /// A reading at or beyond this range sees nothing and clears its cone out to it (m).
     pub reliable_range: f64,
     /// Range at which a reading's evidence has fallen to half its weight (m): far echoes
@@ -126,6 +135,7 @@ impl Default for MapConfig {
             big_echoes: true,
             specular: true,
             cross_check: true,
+            judge_at_range: true,
             reliable_range: 4.0,
             range_half_weight: 4.0,
             clock_window: 2.0,

@@ -68,6 +68,15 @@
 //! beside the platform where no cone's free evidence reaches well, no longer stand on
 //! a turn's path while the neighbour that looks straight through them reads far.
 //!
+//! An occupied cell is judged at its centre, but a reading knows better where its
+//! surface is: nothing in its cone is nearer than its range. With `judge_at_range`, a
+//! cell whose centre lies nearer to the sensor that raised it than that sensor's
+//! current range, by at most half a cell (the range's arc crosses the cell), is judged
+//! on the arc, along the ray through its centre ([`on_the_arc`]). A cell the arc
+//! crosses behind its centre stays at the centre, so no cell is judged nearer than
+//! before. Standing before a quarter-inch dowel, its cell had put it 2–5 cm short
+//! along the path, 1.5 N at the exponential law's slope there.
+//!
 //! An echo whose whole arc the map holds free contradicts it: something has moved in
 //! (someone stepped in front, or a thin post first heard near an axis), and it is
 //! somewhere on the arc. The band's free cells are then taken back to unknown before
@@ -314,6 +323,9 @@ struct Params {
     /// Whether an arc's unknown points that another sensor looked past are left out
     /// ([`lookouts`]).
     cross_check: bool,
+    /// Whether an occupied cell the current reading of its sensor crosses is judged on
+    /// that reading's arc ([`on_the_arc`]).
+    judge_at_range: bool,
     min_range: f64,
     stale_after_ns: u64,
     rank: RankBy,
@@ -361,6 +373,7 @@ impl Params {
                 u8::MAX
             },
             cross_check: m.cross_check,
+            judge_at_range: m.judge_at_range,
             min_range: s.min_range,
             stale_after_ns: crate::time::secs_to_ns(config.perception.stale_after),
             rank: config.collision.rank,
@@ -859,6 +872,28 @@ fn add_free(
         // `delta ≤ 0` case).
         Some((odds, tag << TAG_SHIFT | held.mark & KEPT))
     });
+}
+
+/// Where an occupied cell centred at `q` (odometry frame) is judged, for a sensor at
+/// `pose` whose current reading is `range` and which raised the cell: on the reading's
+/// arc, along the ray from the sensor through `q`, if `q` lies nearer than the range
+/// by at most `half_cell` and within the cone of half-angle cosine `cos_half_angle`
+/// (the arc crosses the cell in front of its centre); at `q` otherwise. Never nearer
+/// to the sensor than `q`, and at most `half_cell` farther.
+fn on_the_arc(
+    q: Point2<f64>,
+    pose: &Isometry2<f64>,
+    range: f64,
+    half_cell: f64,
+    cos_half_angle: f64,
+) -> Point2<f64> {
+    let local = pose.inverse_transform_point(&q);
+    let d = local.coords.norm();
+    if d > 0.0 && d < range && range - d <= half_cell && local.x >= d * cos_half_angle {
+        pose * Point2::from(local.coords * (range / d))
+    } else {
+        q
+    }
 }
 
 /// The rolling evidence grid.
@@ -1434,6 +1469,22 @@ impl EvidenceMap {
             }
         };
         let r = p.resolution;
+        // Each sensor's current reading, where `judge_at_range` judges the cells it
+        // raised (none at the sonar's floor: anything nearer reads the same).
+        let mut at_range: [Option<(Isometry2<f64>, f64)>; MAX_SENSORS_IN_RING] =
+            [None; MAX_SENSORS_IN_RING];
+        if p.judge_at_range {
+            for (slot, placed) in at_range.iter_mut().zip(&self.latest) {
+                *slot = placed
+                    .filter(|pl| {
+                        now_ns.saturating_sub(pl.stamp_ns) <= p.stale_after_ns
+                            && pl.range_m < p.reliable_range
+                            && !p.at_floor(pl.range_m)
+                    })
+                    .map(|pl| (pl.pose, pl.range_m));
+            }
+        }
+        let cos_echo = p.echo_half_angle.cos();
         // Row by row, over the raised bytes; a cell is looked at only if its raw
         // log-odds reach the threshold (decay only lowers them), and only then is it
         // checked to be the world cell it should be.
@@ -1490,8 +1541,15 @@ impl EvidenceMap {
                         flags[j - 1] &= !RAISED;
                         continue;
                     }
-                    let q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
-                    consider(q, c.sensor(), &|| false);
+                    let mut q = Point2::new((f64::from(ix) + 0.5) * r, (f64::from(iy) + 0.5) * r);
+                    let sensor = c.sensor();
+                    if let Some(&Some((pose, range))) = usize::from(sensor)
+                        .checked_sub(1)
+                        .and_then(|i| at_range.get(i))
+                    {
+                        q = on_the_arc(q, &pose, range, r / 2.0, cos_echo);
+                    }
+                    consider(q, sensor, &|| false);
                 }
             }
         }
@@ -1650,22 +1708,28 @@ mod tests {
         m.log_odds(Point2::new(range * c, range * s), now_ns)
     }
 
-    #[test]
-    fn the_band_lies_behind_the_range_and_the_way_to_it_is_free() {
-        let (mut m, config) = map(2.0);
-        let occupied = config.perception.map.occupied_threshold as f32;
-        let free = config.perception.map.free_threshold as f32;
-        // A wall across the beam at x = 1.02 m; three readings.
+    /// Three readings of `range`, 100 ms apart from 0, by sensor 1 at the origin
+    /// looking along +x: a wall across its beam.
+    fn hear_wall(m: &mut EvidenceMap, range: f64) {
         for k in 0..3 {
             m.insert(
                 1,
-                1.02,
+                range,
                 k * 100 * MS,
                 &Isometry2::identity(),
                 Point2::origin(),
                 0.0,
             );
         }
+    }
+
+    #[test]
+    fn the_band_lies_behind_the_range_and_the_way_to_it_is_free() {
+        let (mut m, config) = map(2.0);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        let free = config.perception.map.free_threshold as f32;
+        // A wall across the beam at x = 1.02 m; three readings.
+        hear_wall(&mut m, 1.02);
         let now = 200 * MS;
         // The cells the range falls in and just behind it are occupied; the cell a band
         // half-width before it (0.97 m, in the band when it was centred on the range)
@@ -2280,6 +2344,68 @@ mod tests {
     }
 
     #[test]
+    fn a_cell_the_range_crosses_in_front_of_its_centre_is_judged_on_the_arc() {
+        use super::on_the_arc;
+        let sensor = Isometry2::new(nalgebra::Vector2::new(1.0, 2.0), 0.5);
+        let cos = 40f64.to_radians().cos();
+        let at = |range: f64, deg: f64| {
+            let (s, c) = deg.to_radians().sin_cos();
+            sensor * Point2::new(range * c, range * s)
+        };
+        // 1.5 cm in front of a 1.04 m range, 10° off the axis: on the arc, on its ray.
+        let q = at(1.025, 10.0);
+        let judged = on_the_arc(q, &sensor, 1.04, 0.025, cos);
+        assert!((judged - at(1.04, 10.0)).norm() < 1e-12, "{judged}");
+        // Behind the range, more than half a cell in front of it, outside the cone,
+        // or at the sensor: where it is.
+        for q in [at(1.05, 10.0), at(1.01, 10.0), at(1.03, 45.0), at(0.0, 0.0)] {
+            assert_eq!(on_the_arc(q, &sensor, 1.04, 0.025, cos), q);
+        }
+    }
+
+    #[test]
+    fn a_wall_is_judged_at_its_echo_not_at_its_cells_centre() {
+        // A wall across the axis of a sensor at the origin, read at 1.04 m: the range
+        // falls 1.5 cm behind the centres of the cells [1.00, 1.05) beside the axis,
+        // which the band raises. A footprint 6 cm wide driving along the axis meets
+        // only those. Judged at the centres, the threat is 1.5 cm short of the echo;
+        // judged on the arc, it is at the echo.
+        use crate::collision::CollisionModel;
+        let narrow = crate::platform::Footprint {
+            front: 0.05,
+            back: 0.05,
+            half_width: 0.03,
+        };
+        let path = crate::collision::exact::ExactModel::new(narrow, 5.0)
+            .path(&crate::collision::Twist::new(0.3, 0.0, 0.0));
+        let threat_at = |judge_at_range: bool| {
+            let mut config = Config::default();
+            config.perception.map.judge_at_range = judge_at_range;
+            let mut m = EvidenceMap::new(&config);
+            hear_wall(&mut m, 1.04);
+            let mut out = crate::perception::threat::ObstacleSet::default();
+            m.evaluate(&path, 200 * MS, &Isometry2::identity(), 3.0, &mut out)
+                .expect("the wall is in the path")
+        };
+        let (centre, arc) = (threat_at(false), threat_at(true));
+        assert!(
+            (centre.path_length_m - (1.025 - narrow.front)).abs() < 1e-9,
+            "{} at {}",
+            centre.path_length_m,
+            centre.point
+        );
+        // On the arc, 1.4° off the axis: 1.04 · cos 1.4° along it.
+        let on_arc = 1.04 * (0.025f64).atan2(1.025).cos() - narrow.front;
+        assert!(
+            (arc.path_length_m - on_arc).abs() < 1e-9
+                && (arc.point.coords.norm() - 1.04).abs() < 1e-9,
+            "{} at {}",
+            arc.path_length_m,
+            arc.point
+        );
+    }
+
+    #[test]
     fn a_cell_is_sixteen_bytes_on_one_cache_line() {
         assert_eq!(std::mem::size_of::<super::Cell>(), 16);
         assert_eq!(std::mem::align_of::<super::Cell>(), 16);
@@ -2348,6 +2474,30 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// A cell judged on the arc ([`super::on_the_arc`]) is never nearer to the sensor
+        /// than its centre, at most half a cell farther, on the same ray, and moved only
+        /// when the arc crosses it in front of its centre.
+        #[test]
+        fn a_cell_judged_on_the_arc_is_never_nearer_and_stays_on_its_ray(
+            (x, y, heading) in (-50.0f64..50.0, -50.0f64..50.0, -7.0f64..7.0),
+            (d, bearing) in (0.0f64..4.0, -1.2f64..1.2),
+            range in 0.1f64..4.0,
+        ) {
+            let pose = Isometry2::new(nalgebra::Vector2::new(x, y), heading);
+            let q = pose * Point2::new(d * bearing.cos(), d * bearing.sin());
+            let judged = super::on_the_arc(q, &pose, range, 0.025, 40f64.to_radians().cos());
+            let (from, to) = ((q - pose.translation.vector).coords, (judged - pose.translation.vector).coords);
+            proptest::prop_assert!(to.norm() >= from.norm() - 1e-9);
+            proptest::prop_assert!(to.norm() <= from.norm() + 0.025 + 1e-9);
+            proptest::prop_assert!((from.x * to.y - from.y * to.x).abs() <= 1e-9 * (1.0 + to.norm_squared()));
+            let moved = (judged - q).norm() > 1e-12;
+            let crosses = d < range && range - d <= 0.025 && bearing.abs() <= 40f64.to_radians();
+            proptest::prop_assert!(!moved || crosses);
+            if moved {
+                proptest::prop_assert!((to.norm() - range).abs() < 1e-9);
+            }
+        }
 
         /// A free ring's folded map to cells ([`super::Sweep::ring`]) finds the cell
         /// that the sensor's pose and the point find ([`super::Sweep::cell`]), for
