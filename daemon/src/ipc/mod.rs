@@ -252,8 +252,9 @@ impl TwistOut {
 /// The daemon's side of `<prefix>/map`: the publisher, and the service, whose
 /// subscribers are counted so that the map is exported only while someone reads it (as
 /// nav2's costmap publisher prepares its grid only for a subscription). Exporting reads
-/// every cell of the window, a tenth of the perception thread's time on the simulator
-/// (`perf record -t <hapticd-percept>`), for a viewer or a ROS 2 bridge that may not run.
+/// every cell of the window, 6.75 % of the perception thread's samples on the shipped
+/// simulator (`perf record -t <hapticd-percept> -- sleep 20`), for a viewer or a ROS 2
+/// bridge that may not run.
 pub struct MapOut {
     publisher: Pub<MapSample>,
     service: PortFactory<ipc::Service, MapSample, ()>,

@@ -340,6 +340,14 @@ impl Params {
         super::reading::at_floor(range_m, self.min_range)
     }
 
+    /// Whether `placed` is a current echo at `now_ns`: not older than
+    /// `perception.stale_after`, and short of `reliable_range` (a reading there heard
+    /// nothing).
+    fn is_current_echo(&self, placed: &Placed, now_ns: u64) -> bool {
+        now_ns.saturating_sub(placed.stamp_ns) <= self.stale_after_ns
+            && placed.range_m < self.reliable_range
+    }
+
     fn of(config: &Config) -> Self {
         let m = &config.perception.map;
         let s = &config.sonar;
@@ -1476,11 +1484,7 @@ impl EvidenceMap {
         if p.judge_at_range {
             for (slot, placed) in at_range.iter_mut().zip(&self.latest) {
                 *slot = placed
-                    .filter(|pl| {
-                        now_ns.saturating_sub(pl.stamp_ns) <= p.stale_after_ns
-                            && pl.range_m < p.reliable_range
-                            && !p.at_floor(pl.range_m)
-                    })
+                    .filter(|pl| p.is_current_echo(pl, now_ns) && !p.at_floor(pl.range_m))
                     .map(|pl| (pl.pose, pl.range_m));
             }
         }
@@ -1564,9 +1568,7 @@ impl EvidenceMap {
         );
         for (i, placed) in latest.iter().enumerate() {
             let Some(pl) = *placed else { continue };
-            if now_ns.saturating_sub(pl.stamp_ns) > p.stale_after_ns
-                || pl.range_m >= p.reliable_range
-            {
+            if !p.is_current_echo(&pl, now_ns) {
                 continue;
             }
             let a = p.echo_half_angle;
