@@ -101,7 +101,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (95, 176),
+        (95, 184),
         "update the README's account"
     );
     // The README gives that count twice: in its status table and in the account.
@@ -151,6 +151,36 @@ fn every_run_is_scored_and_has_its_free_time() {
             .all(|r| !r.collided && r.finished),
         "{}",
         brief(&person)
+    );
+    // A person walking ahead: under the exponential and increasing-linear laws the
+    // shipped map keeps a ghost in the blind gap and the platform stands for good; under
+    // the other two it follows them and drives on; the per-reading references, which
+    // keep no map, all reach the goal (the README's map section).
+    let walker: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.scenario == "person_walks_ahead")
+        .collect();
+    assert!(!walker.is_empty() && walker.iter().all(|r| !r.clear_course && !r.collided));
+    for r in walker.iter().filter(|r| r.shipped) {
+        let held = matches!(r.law, LawKind::Exponential | LawKind::IncreasingLinear);
+        assert_eq!(r.finished, !held, "{}", brief(&[*r]));
+        // As the table rounds it.
+        let p = (r.score.phantom_pct * 10.0).round() / 10.0;
+        assert!(
+            if held {
+                (81.0..=87.0).contains(&p)
+            } else {
+                (3.0..=7.0).contains(&p)
+            },
+            "{p} {}",
+            brief(&[*r])
+        );
+    }
+    let references: Vec<&&Row> = walker.iter().filter(|r| !r.shipped).collect();
+    assert!(
+        references.len() == 48 && references.iter().all(|r| r.finished),
+        "{}",
+        brief(&references.iter().map(|r| **r).collect::<Vec<_>>())
     );
 }
 
