@@ -16,17 +16,26 @@
 //!   oracle's presence is lower than ours by more than 0.05, which is where the two
 //!   holds' speed memories part (the oracle's faded while ours was held).
 //!
+//! - **unheard**: whether the readings at that instant could tell: every 20th phantom
+//!   tick, a dowel of a quarter inch or of one inch across is stood at our threat's
+//!   point in the true world, and the ring's true ranges at the true pose are taken
+//!   with and without it (each to whole inches, no crosstalk or noise). Where no
+//!   sensor's reading changes, the ring could not have told the dowel from nothing at
+//!   that instant: only a memory of other poses, or another look, can clear it.
+//!
 //! Its last columns score the oracle's force as if it were delivered: its most onsets
 //! in one approach, and the runs where that exceeds one. An oracle that pulses is the
 //! closed loop's doing (the hold, the taper, the operator), not the perception's, and
 //! no perception meets the one-onset goal there.
 //!
 //! `cargo run -p hapticd --release --example phantom_causes -- [config.toml]`
-use hapticd::config::{Config, LawKind};
+use hapticd::config::{Config, LawKind, MAX_SENSORS_IN_RING};
 use hapticd::sim::closed_loop::{ClosedLoop, EPOCH_NS};
 use hapticd::sim::scenario::{BUILTIN_DIR, Scenario};
 use hapticd::sim::score::{MARGIN_N, Scorer};
-use hapticd::sim::world::Surface;
+use hapticd::sim::sensors::quantise;
+use hapticd::sim::world::{Shape, Surface, World};
+use nalgebra::Point2;
 use std::path::Path;
 
 /// Tick counts of one scenario (or of all).
@@ -42,6 +51,11 @@ struct Causes {
     nearer: u64,
     level: u64,
     faded: u64,
+    /// Phantom ticks sampled for the unheard test, and of those the ones where a
+    /// quarter-inch and a one-inch dowel at our threat's point change no reading.
+    sampled: u64,
+    unheard_quarter: u64,
+    unheard_inch: u64,
     /// The oracle's own most onsets in one approach, and its runs with more than one.
     oracle_onsets: u32,
     oracle_pulsing: u32,
@@ -60,6 +74,9 @@ impl Causes {
         self.nearer += o.nearer;
         self.level += o.level;
         self.faded += o.faded;
+        self.sampled += o.sampled;
+        self.unheard_quarter += o.unheard_quarter;
+        self.unheard_inch += o.unheard_inch;
         self.oracle_onsets = self.oracle_onsets.max(o.oracle_onsets);
         self.oracle_pulsing += o.oracle_pulsing;
         self.runs += o.runs;
@@ -74,7 +91,7 @@ impl Causes {
             }
         };
         format!(
-            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {}/{} |",
+            "| {name} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {}/{} |",
             pct(self.phantom, self.ticks),
             pct(self.held, self.phantom),
             pct(self.nothing_true, self.phantom),
@@ -84,11 +101,38 @@ impl Causes {
             pct(self.faded, self.phantom),
             pct(self.occupied, self.phantom),
             pct(self.arc, self.phantom),
+            pct(self.unheard_quarter, self.sampled),
+            pct(self.unheard_inch, self.sampled),
             self.oracle_onsets,
             self.oracle_pulsing,
             self.runs,
         )
     }
+}
+
+/// Every how many phantom ticks the unheard test is made (each is 48 echo searches).
+const UNHEARD_EVERY: u64 = 20;
+/// The thinnest dowel of the datasheet's patterns, and pattern B's (m across).
+const QUARTER_INCH_M: f64 = 0.25 * 0.0254;
+const INCH_M: f64 = 0.0254;
+
+/// Whether a dowel of `radius` centred at `at` (true world frame) would change none of
+/// the ring's readings now: each sensor's first echo at the platform's true pose, to
+/// whole inches, the same with the dowel as without it.
+fn unheard(run: &ClosedLoop, at: Point2<f64>, radius: f64) -> bool {
+    let sim = run.sim();
+    let pose = sim.pose();
+    let world = sim.world();
+    let mut shapes = world.shapes().to_vec();
+    shapes.push(Shape::post(at, radius));
+    let with = World::new(shapes);
+    let ring = sim.ring();
+    (1..=MAX_SENSORS_IN_RING as u8)
+        .filter(|&id| ring.has(id))
+        .all(|id| {
+            let reading = |w: &World| ring.true_range(w, &pose, id).map(quantise);
+            reading(world) == reading(&with)
+        })
 }
 
 fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::SimError> {
@@ -121,6 +165,12 @@ fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::
             }
             c.faded += u64::from(truth.presence + 0.05 < threat.presence);
         }
+        if c.phantom % UNHEARD_EVERY == 0 {
+            let at = run.sim().pose() * threat.point;
+            c.sampled += 1;
+            c.unheard_quarter += u64::from(unheard(&run, at, QUARTER_INCH_M / 2.0));
+            c.unheard_inch += u64::from(unheard(&run, at, INCH_M / 2.0));
+        }
         let now = EPOCH_NS + run.sim().time_ns();
         let at = run.perception().pose_at(now) * threat.point;
         if run.perception().map().log_odds(at, now) >= threshold {
@@ -142,9 +192,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "config.toml".into());
     let base = Config::load(Path::new(&path)).map_err(|e| format!("{path}: {e}"))?;
     println!(
-        "| scenario | phantom % of ticks | held % | nothing true % | nearer > 5 cm % | nearer 2–5 cm % | level % | faded % | occupied cell % | arc point % | oracle's most onsets/approach | runs whose oracle pulses |"
+        "| scenario | phantom % of ticks | held % | nothing true % | nearer > 5 cm % | nearer 2–5 cm % | level % | faded % | occupied cell % | arc point % | unheard ¼ in % | unheard 1 in % | oracle's most onsets/approach | runs whose oracle pulses |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut all = Causes::default();
     for name in Scenario::list_in(Path::new(BUILTIN_DIR)) {
         let mut one = Causes::default();
