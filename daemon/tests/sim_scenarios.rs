@@ -1,7 +1,8 @@
 //! The built-in scenarios: they load, they are physically sensible, and the operator
 //! drives each one with no force felt. Without feedback the corridor, the doorway and
 //! the field of posts are completed; the wall ahead, the wall behind, the box beside the
-//! spin and the thesis's post are hit (that is what they are for).
+//! spin, the thesis's post and the person walking ahead are hit (that is what they are
+//! for).
 
 use hapticd::config::Config;
 use hapticd::platform::Platform;
@@ -12,10 +13,12 @@ use hapticd::sim::world::Shape;
 use std::path::Path;
 
 /// What each built-in scenario does with no feedback: completed (true) or hit (false).
-const WITHOUT_FEEDBACK: [(&str, bool); 7] = [
+const WITHOUT_FEEDBACK: [(&str, bool); 8] = [
     ("backing_wall", false),
     ("corridor", true),
     ("doorway", true),
+    // The platform overtakes them: they walk at half its speed.
+    ("person_walks_ahead", false),
     ("posts", true),
     ("spin_beside_box", false),
     ("thesis_failure", false),
