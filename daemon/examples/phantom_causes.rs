@@ -33,7 +33,7 @@ use hapticd::config::{Config, LawKind, MAX_SENSORS_IN_RING};
 use hapticd::sim::closed_loop::{ClosedLoop, EPOCH_NS};
 use hapticd::sim::scenario::{BUILTIN_DIR, Scenario};
 use hapticd::sim::score::{MARGIN_N, Scorer};
-use hapticd::sim::sensors::quantise;
+use hapticd::sim::sensors::{PATTERN_SIZES_M, quantise};
 use hapticd::sim::world::{Shape, Surface, World};
 use nalgebra::Point2;
 use std::path::Path;
@@ -112,9 +112,6 @@ impl Causes {
 
 /// Every how many phantom ticks the unheard test is made (each is 48 echo searches).
 const UNHEARD_EVERY: u64 = 20;
-/// The thinnest dowel of the datasheet's patterns, and pattern B's (m across).
-const QUARTER_INCH_M: f64 = 0.25 * 0.0254;
-const INCH_M: f64 = 0.0254;
 
 /// Whether a dowel of `radius` centred at `at` (true world frame) would change none of
 /// the ring's readings now: each sensor's first echo at the platform's true pose, to
@@ -168,8 +165,10 @@ fn causes(config: &Config, scenario: &Scenario) -> Result<Causes, hapticd::sim::
         if c.phantom % UNHEARD_EVERY == 0 {
             let at = run.sim().pose() * threat.point;
             c.sampled += 1;
-            c.unheard_quarter += u64::from(unheard(&run, at, QUARTER_INCH_M / 2.0));
-            c.unheard_inch += u64::from(unheard(&run, at, INCH_M / 2.0));
+            // The datasheet's pattern A and B dowels, a quarter inch and an inch across.
+            let [a, b, ..] = PATTERN_SIZES_M;
+            c.unheard_quarter += u64::from(unheard(&run, at, a / 2.0));
+            c.unheard_inch += u64::from(unheard(&run, at, b / 2.0));
         }
         let now = EPOCH_NS + run.sim().time_ns();
         let at = run.perception().pose_at(now) * threat.point;
