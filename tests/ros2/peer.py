@@ -61,6 +61,12 @@ def wait_stdin():
         pass
 
 
+def no_shared_memory(conf):
+    """Everything here goes over TCP on the loopback: eclipse-zenoh's shared-memory
+    transport would make a segment in /dev/shm that a peer the test stops leaves behind."""
+    conf.insert_json5("transport/shared_memory/enabled", "false")
+
+
 def router(port):
     import zenoh
 
@@ -68,6 +74,7 @@ def router(port):
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    no_shared_memory(conf)
     session = zenoh.open(conf)
     say("ready")
     wait_stdin()
@@ -347,6 +354,7 @@ def client(port):
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    no_shared_memory(conf)
     return zenoh.open(conf)
 
 
