@@ -176,11 +176,11 @@ fn every_run_is_scored_and_has_its_free_time() {
             brief(&[*r])
         );
     }
-    let references: Vec<&&Row> = walker.iter().filter(|r| !r.shipped).collect();
+    let references: Vec<&Row> = walker.iter().copied().filter(|r| !r.shipped).collect();
     assert!(
         references.len() == 48 && references.iter().all(|r| r.finished),
         "{}",
-        brief(&references.iter().map(|r| **r).collect::<Vec<_>>())
+        brief(&references)
     );
 }
 

@@ -61,21 +61,26 @@ def wait_stdin():
         pass
 
 
-def no_shared_memory(conf):
-    """Everything here goes over TCP on the loopback: eclipse-zenoh's shared-memory
-    transport would make a segment in /dev/shm that a peer the test stops leaves behind."""
+def zenoh_config(mode, port):
+    """A session of MODE ("router" listening, "client" connecting) on the loopback's
+    PORT, with no scouting. Everything here goes over TCP on the loopback, so the
+    shared-memory transport is off: eclipse-zenoh would make a segment in /dev/shm that
+    a peer the test stops leaves behind."""
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    where = "listen" if mode == "router" else "connect"
+    conf.insert_json5(f"{where}/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/shared_memory/enabled", "false")
+    return conf
 
 
 def router(port):
     import zenoh
 
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    no_shared_memory(conf)
-    session = zenoh.open(conf)
+    session = zenoh.open(zenoh_config("router", port))
     say("ready")
     wait_stdin()
     session.close()
@@ -350,12 +355,7 @@ def client(port):
     """A plain zenoh client session of the router on PORT."""
     import zenoh
 
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    no_shared_memory(conf)
-    return zenoh.open(conf)
+    return zenoh.open(zenoh_config("client", port))
 
 
 def raw_attachment(sample):
