@@ -9,7 +9,7 @@
 //! through the centre as the thesis does. Straight motion is the same rule with a ray,
 //! used where the radius is so large that the two agree to well under a micrometre.
 
-use super::{Assessment, CollisionModel, SweptPath, Twist};
+use super::{Assessment, Bound, CollisionModel, SweptPath, Twist};
 use crate::platform::Footprint;
 use nalgebra::{Point2, Vector2};
 use std::f64::consts::TAU;
@@ -224,6 +224,37 @@ impl SweptPath for ExactPath {
             Motion::Arc { centre, wz, reach } => self.arc(p, centre, wz, reach),
         }
     }
+
+    /// Straight: a point in the path is a footprint point carried along `v·t`, t in
+    /// [0, horizon], so it lies within the farthest corner's distance of the segment's
+    /// middle plus half its length. On an arc: within the farthest corner's distance
+    /// of the centre (`reach.1`; a point farther is never met, and the footprint lies
+    /// inside it).
+    fn bound(&self) -> Option<Bound> {
+        Some(match self.motion {
+            Motion::Stationary => Bound {
+                centre: Point2::origin(),
+                radius: 0.0,
+            },
+            Motion::Straight { velocity } => {
+                let corner = self
+                    .footprint
+                    .corners()
+                    .iter()
+                    .map(|c| c.coords.norm())
+                    .fold(0.0, f64::max);
+                let half = velocity * (self.horizon / 2.0);
+                Bound {
+                    centre: Point2::from(half),
+                    radius: corner + half.norm(),
+                }
+            }
+            Motion::Arc { centre, reach, .. } => Bound {
+                centre,
+                radius: reach.1,
+            },
+        })
+    }
 }
 
 #[cfg(test)]
@@ -328,5 +359,42 @@ mod tests {
         ));
         let gap = (just_arc.path_length_m.unwrap() - just_ray.path_length_m.unwrap()).abs();
         assert!(gap < 1e-6, "{gap}");
+    }
+
+    proptest::proptest! {
+        /// No point outside a path's bound is in the path: random twists (straight,
+        /// arcs of every radius, spins, standing still) and points around the platform
+        /// or about the bound's edge.
+        #[test]
+        fn every_point_in_the_path_lies_within_its_bound(
+            vx in -1.5f64..1.5,
+            vy in -1.5f64..1.5,
+            wz in -3.0f64..3.0,
+            kind in 0u8..4,
+            x in -8.0f64..8.0,
+            y in -8.0f64..8.0,
+            near in proptest::bool::ANY,
+            s in 0.5f64..1.5,
+            phi in 0.0f64..TAU,
+        ) {
+            // Straight, spinning in place, a sideways arc, or any twist.
+            let twist = match kind {
+                0 => Twist::new(vx, vy, 0.0),
+                1 => Twist::new(0.0, 0.0, wz),
+                2 => Twist::new(0.0, vy, wz),
+                _ => Twist::new(vx, vy, wz),
+            };
+            let path = ExactModel::new(FOOT, 5.0).path(&twist);
+            let bound = path.bound().expect("the exact model bounds its paths");
+            // Anywhere around the platform, or about the bound's edge.
+            let p = if near {
+                bound.centre + bound.radius * s * Vector2::new(phi.cos(), phi.sin())
+            } else {
+                Point2::new(x, y)
+            };
+            if path.assess(p).in_path {
+                proptest::prop_assert!(bound.holds(p, 1e-9), "{p:?} in the path of {twist:?}, outside {bound:?}");
+            }
+        }
     }
 }

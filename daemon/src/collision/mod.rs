@@ -94,10 +94,34 @@ impl Assessment {
     };
 }
 
+/// A disc of the base frame that holds every point a path has in it: a point outside
+/// it is never in the path, so a caller with many points may pass it by unassessed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    /// The disc's centre (base frame).
+    pub centre: Point2<f64>,
+    /// Its radius (m).
+    pub radius: f64,
+}
+
+impl Bound {
+    /// Whether `p` (base frame) lies within the disc widened by `margin` (m).
+    pub fn holds(&self, p: Point2<f64>, margin: f64) -> bool {
+        let r = self.radius + margin;
+        (p - self.centre).norm_squared() <= r * r
+    }
+}
+
 /// One twist, prepared by a model, judging obstacle points.
 pub trait SweptPath {
     /// Judges one point given in the base frame.
     fn assess(&self, p: Point2<f64>) -> Assessment;
+
+    /// A disc outside which no point is in the path ([`Bound`]), or none if the model
+    /// does not tell one (any point may be).
+    fn bound(&self) -> Option<Bound> {
+        None
+    }
 }
 
 /// A collision model: turns a twist into the path it sweeps.
@@ -150,6 +174,13 @@ impl SweptPath for AnyPath {
         match self {
             Self::Thesis(path) => path.assess(p),
             Self::Exact(path) => path.assess(p),
+        }
+    }
+
+    fn bound(&self) -> Option<Bound> {
+        match self {
+            Self::Thesis(path) => path.bound(),
+            Self::Exact(path) => path.bound(),
         }
     }
 }

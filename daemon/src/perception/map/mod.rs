@@ -1434,8 +1434,9 @@ impl EvidenceMap {
 
     /// Judges the map at `now_ns` with the platform at `pose` (odometry frame) against
     /// `path`: every occupied cell within `reach` of the platform (m) and every unknown
-    /// point on a current reading's arc. Returns the threat; `out` holds the first
-    /// candidate of each sensor afterwards.
+    /// point on a current reading's arc, of those inside the path's bound
+    /// ([`SweptPath::bound`]; the rest cannot be in it, and are not looked at). Returns
+    /// the threat; `out` holds the first candidate of each sensor afterwards.
     pub fn evaluate<P: SweptPath>(
         &mut self,
         path: &P,
@@ -1499,23 +1500,51 @@ impl EvidenceMap {
             self.reraise();
         }
         self.looked_ns = now_ns;
-        let first_column = scan.wrap(scan.home.1, -k);
-        let span = (2 * k + 1) as usize;
-        // A row's slots from the first column wrap at the side: at most two runs,
-        // each contiguous, of world columns from `centre.1 − k` on.
-        let runs = [
-            (
-                centre.1 - k,
-                first_column,
-                (first_column + span).min(self.side),
+        // The path's bound in the odometry frame, widened by a cell: a cell is judged at
+        // its centre or at most half a cell farther along a sensor's ray
+        // ([`on_the_arc`]), and half a cell more stands against rounding. Only the
+        // cells whose centres lie within it, and within `k` of the centre, can be in
+        // the path; the rest are not looked at (`consider` would find them out of it).
+        let disc = path
+            .bound()
+            .map(|b| (pose * b.centre, b.radius + r))
+            .filter(|(c, radius)| c.x.is_finite() && c.y.is_finite() && radius.is_finite());
+        let (rows_from, rows_to) = match disc {
+            Some((c, radius)) => (
+                (centre.0 - k).max(((c.x - radius) / r - 0.5).ceil().max(-1e9) as i32),
+                (centre.0 + k).min(((c.x + radius) / r - 0.5).floor().min(1e9) as i32),
             ),
-            (
-                centre.1 - k + (self.side - first_column) as i32,
-                0,
-                (first_column + span).saturating_sub(self.side),
-            ),
-        ];
-        for ix in centre.0 - k..=centre.0 + k {
+            None => (centre.0 - k, centre.0 + k),
+        };
+        for ix in rows_from..=rows_to {
+            // The row's world columns: all within `k` of the centre, or the chord of the
+            // disc.
+            let (iy_from, iy_to) = match disc {
+                Some((c, radius)) => {
+                    let dx = (f64::from(ix) + 0.5) * r - c.x;
+                    let half = (radius * radius - dx * dx).max(0.0).sqrt();
+                    (
+                        (centre.1 - k).max(((c.y - half) / r - 0.5).ceil().max(-1e9) as i32),
+                        (centre.1 + k).min(((c.y + half) / r - 0.5).floor().min(1e9) as i32),
+                    )
+                }
+                None => (centre.1 - k, centre.1 + k),
+            };
+            if iy_from > iy_to {
+                continue;
+            }
+            let first_column = scan.wrap(scan.home.1, iy_from - centre.1);
+            let span = (iy_to - iy_from + 1) as usize;
+            // The row's slots from the first column wrap at the side: at most two runs,
+            // each contiguous, of world columns from `iy_from` on.
+            let runs = [
+                (iy_from, first_column, (first_column + span).min(self.side)),
+                (
+                    iy_from + (self.side - first_column) as i32,
+                    0,
+                    (first_column + span).saturating_sub(self.side),
+                ),
+            ];
             let row = scan.wrap(scan.home.0, ix - centre.0) * self.side;
             for (iy0, from, to) in runs {
                 let flags = &mut self.flags[row + from..row + to];
@@ -1582,6 +1611,10 @@ impl EvidenceMap {
             for k in 1..n - 1 {
                 let (s, c) = self.echo_arcs.direct(n, k);
                 let q = pl.pose * Point2::new(pl.range_m * c, pl.range_m * s);
+                // Beyond the path's bound: never in the path.
+                if disc.is_some_and(|(c, radius)| (q - c).norm_squared() > radius * radius) {
+                    continue;
+                }
                 let l = self.log_odds_in(&window, q, look);
                 if l <= p.free_threshold
                     || l >= p.occupied_threshold
