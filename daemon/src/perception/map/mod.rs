@@ -678,6 +678,9 @@ fn update_ring(
     (cells, flags): (&mut [Cell], &mut [u8]),
     mut evidence: impl FnMut(&RingCell, Cell) -> Option<(f32, u32)>,
 ) {
+    // As long as the cells, so a slot within the cells is within the flags: one bounds
+    // check a point, not two.
+    let flags = &mut flags[..cells.len()];
     for point in ring {
         let slot = point.slot as usize;
         let c = &mut cells[slot];
