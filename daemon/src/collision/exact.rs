@@ -226,8 +226,8 @@ impl SweptPath for ExactPath {
     }
 
     /// Straight: a point in the path is a footprint point carried along `v·t`, t in
-    /// [0, horizon], so it lies within the farthest corner's distance of the segment's
-    /// middle plus half its length. On an arc: within the farthest corner's distance
+    /// [0, horizon], so it lies within the distance from the segment's middle of the
+    /// farthest corner at either end of it. On an arc: within the farthest corner's distance
     /// of the centre (`reach.1`; a point farther is never met, and the footprint lies
     /// inside it).
     fn bound(&self) -> Option<Bound> {
@@ -237,16 +237,19 @@ impl SweptPath for ExactPath {
                 radius: 0.0,
             },
             Motion::Straight { velocity } => {
-                let corner = self
+                // The swept region is the footprint carried along the segment, a convex
+                // polygon whose vertices are the corners at either end: the farthest of
+                // them from the segment's middle bounds it.
+                let half = velocity * (self.horizon / 2.0);
+                let radius = self
                     .footprint
                     .corners()
                     .iter()
-                    .map(|c| c.coords.norm())
+                    .flat_map(|c| [(c.coords + half).norm(), (c.coords - half).norm()])
                     .fold(0.0, f64::max);
-                let half = velocity * (self.horizon / 2.0);
                 Bound {
                     centre: Point2::from(half),
-                    radius: corner + half.norm(),
+                    radius,
                 }
             }
             Motion::Arc { centre, reach, .. } => Bound {
@@ -363,37 +366,50 @@ mod tests {
 
     proptest::proptest! {
         /// No point outside a path's bound is in the path: random twists (straight,
-        /// arcs of every radius, spins, standing still) and points around the platform
-        /// or about the bound's edge.
+        /// arcs of every radius, spins, standing still) and points around the platform,
+        /// about the bound's edge, or where a corner of the footprint gets to within the
+        /// horizon (the farthest points of the path, where a bound too tight fails).
         #[test]
         fn every_point_in_the_path_lies_within_its_bound(
             vx in -1.5f64..1.5,
             vy in -1.5f64..1.5,
             wz in -3.0f64..3.0,
-            kind in 0u8..4,
+            kind in 0u8..5,
             x in -8.0f64..8.0,
             y in -8.0f64..8.0,
-            near in proptest::bool::ANY,
+            mode in 0u8..3,
             s in 0.5f64..1.5,
             phi in 0.0f64..TAU,
+            corner in 0usize..4,
+            // The ends of the horizon, where the farthest points are, or between.
+            u in proptest::prop_oneof![proptest::strategy::Just(0.0), proptest::strategy::Just(0.999), 0.0f64..0.999],
         ) {
-            // Straight, spinning in place, a sideways arc, or any twist.
+            // Straight, spinning in place, a sideways arc, nearly straight (an arc a
+            // kilometre or more across, or beyond the straight radius), or any twist.
             let twist = match kind {
                 0 => Twist::new(vx, vy, 0.0),
                 1 => Twist::new(0.0, 0.0, wz),
                 2 => Twist::new(0.0, vy, wz),
+                3 => Twist::new(vx, vy, vx.abs().max(0.01) * wz.signum() * 1e-5 * (1.0 + wz.abs() * 33.0)),
                 _ => Twist::new(vx, vy, wz),
             };
             let path = ExactModel::new(FOOT, 5.0).path(&twist);
             let bound = path.bound().expect("the exact model bounds its paths");
-            // Anywhere around the platform, or about the bound's edge.
-            let p = if near {
-                bound.centre + bound.radius * s * Vector2::new(phi.cos(), phi.sin())
-            } else {
-                Point2::new(x, y)
+            let c = FOOT.corners()[corner];
+            let p = match (mode, path.motion) {
+                (1, _) => bound.centre + bound.radius * s * Vector2::new(phi.cos(), phi.sin()),
+                // The corner where the footprint has it after u of the horizon.
+                (2, Motion::Straight { velocity }) => c + velocity * (5.0 * u),
+                (2, Motion::Arc { centre, wz, .. }) => {
+                    let turn = nalgebra::Rotation2::new(wz * 5.0 * u);
+                    centre + turn * (c - centre)
+                }
+                _ => Point2::new(x, y),
             };
             if path.assess(p).in_path {
-                proptest::prop_assert!(bound.holds(p, 1e-9), "{p:?} in the path of {twist:?}, outside {bound:?}");
+                // Within rounding of the disc's own size.
+                let margin = 1e-9 * (1.0 + bound.radius);
+                proptest::prop_assert!(bound.holds(p, margin), "{p:?} in the path of {twist:?}, outside {bound:?}");
             }
         }
     }
