@@ -906,7 +906,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                  side's count by the steal that fell on its own rounds: on a host that takes the \
                  vCPU away in bursts, the counts of two sides run one after the other follow where \
                  the bursts fell, and two loops that lose ticks to the host alike come out alike \
-                 per second of steal. {pin_note}",
+                 per second of steal. The kernel's preemption: {}. Under `none` or `voluntary`, a \
+                 stall of class \"other\" in which a normal task held the CPU is that task's system \
+                 call, which the kernel let run on before the woken loop. {pin_note}",
                 o.rounds,
                 o.run_secs(),
                 o.measured_secs(),
@@ -915,6 +917,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                 other_cpu(o.cpu),
                 o.cpu,
                 crate::trace::HANDLER_VM_NS as f64 / 1e6,
+                crate::machine::preemption_now(),
             ),
         );
     }

@@ -12,6 +12,8 @@ pub struct Machine {
     pub cores: usize,
     /// Kernel release and version (`/proc/sys/kernel`).
     pub kernel: String,
+    /// The kernel's preemption model, as far as it can be read ([`preemption`]).
+    pub preemption: String,
     /// Date and time (UTC).
     pub date: String,
     /// cyclictest's version line, or why it is missing.
@@ -85,10 +87,61 @@ pub fn facts() -> Machine {
             read("/proc/sys/kernel/osrelease"),
             read("/proc/sys/kernel/version")
         ),
+        preemption: preemption_now(),
         date,
         cyclictest: version("cyclictest", "--help"),
         stress_ng: version("stress-ng", "--version"),
     }
+}
+
+/// The kernel's preemption model, from its command line (`preempt=`), the current mode
+/// of a `PREEMPT_DYNAMIC` kernel (`/sys/kernel/debug/sched/preempt`, its choice in
+/// parentheses, readable with debugfs mounted), or its build (`/proc/sys/kernel/version`).
+///
+/// It decides whether a real-time loop can take the CPU from a normal task inside a
+/// system call: under `none` or `voluntary`, the loop waits until the call returns or
+/// reaches a preemption point, so another task's long system call is a stall of the
+/// loop that neither the loop nor the hypervisor causes (class "other" in the jitter
+/// notes).
+pub fn preemption(cmdline: &str, debugfs: &str, version: &str) -> String {
+    let consequence = |mode: &str| match mode {
+        "none" | "voluntary" => format!(
+            "{mode}: a real-time task waits for another task's system call to return or reach \
+             a preemption point"
+        ),
+        "full" | "lazy" => format!("{mode}: a real-time task preempts system calls"),
+        other => other.to_owned(),
+    };
+    if let Some(mode) = cmdline
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("preempt="))
+    {
+        return format!("{} (kernel command line)", consequence(mode));
+    }
+    if let Some(mode) = debugfs
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix('(').and_then(|w| w.strip_suffix(')')))
+    {
+        return format!("{} (sched/preempt)", consequence(mode));
+    }
+    if version.contains("PREEMPT_RT") {
+        "PREEMPT_RT (fully preemptible)".into()
+    } else if version.contains("PREEMPT_DYNAMIC") {
+        "PREEMPT_DYNAMIC, mode not readable (mount debugfs for sched/preempt)".into()
+    } else if version.contains("PREEMPT") {
+        "PREEMPT (full)".into()
+    } else {
+        "not preemptible in system calls, or unknown".into()
+    }
+}
+
+/// [`preemption`] of this machine's kernel.
+pub fn preemption_now() -> String {
+    preemption(
+        &read("/proc/cmdline"),
+        &read("/sys/kernel/debug/sched/preempt"),
+        &read("/proc/sys/kernel/version"),
+    )
 }
 
 /// The 1, 5 and 15 minute load averages, as `/proc/loadavg` gives them.
@@ -242,5 +295,20 @@ mod tests {
         assert_eq!(stat_ticks(stat, "cpu"), (35, 1000));
         assert_eq!(stat_ticks(stat, "cpu1"), (17, 500));
         assert_eq!(stat_ticks(stat, "cpu7"), (0, 0));
+    }
+
+    #[test]
+    fn the_preemption_model_comes_from_the_command_line_then_debugfs_then_the_build() {
+        let dynamic = "#1 SMP PREEMPT_DYNAMIC Tue Jan  1 00:00:00 UTC 1980";
+        let none = preemption("console=ttyS0 preempt=none ro", "", dynamic);
+        assert!(none.starts_with("none: a real-time task waits"), "{none}");
+        assert!(none.ends_with("(kernel command line)"), "{none}");
+        let full = preemption("ro", "none voluntary (full) lazy", dynamic);
+        assert!(
+            full.starts_with("full: a real-time task preempts"),
+            "{full}"
+        );
+        assert!(preemption("ro", "", dynamic).contains("not readable"));
+        assert!(preemption("", "", "#1 SMP PREEMPT_RT").starts_with("PREEMPT_RT"));
     }
 }

@@ -181,6 +181,7 @@ pub fn render(run: &RunInfo, facts: &Facts, sections: &[Section]) -> String {
         ("CPU", m.cpu.clone()),
         ("cores", m.cores.to_string()),
         ("kernel", m.kernel.clone()),
+        ("kernel preemption", m.preemption.clone()),
         (
             "SCHED_FIFO granted to the haptic loop",
             yes_no(fifo).to_owned(),
