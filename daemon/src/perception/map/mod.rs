@@ -137,7 +137,7 @@ mod walls;
 
 use super::reading::Reading;
 use super::threat::{Obstacle, ObstacleSet, Threat, outranks};
-use crate::collision::{Assessment, SweptPath};
+use crate::collision::{Assessment, Bound, SweptPath};
 use crate::config::{Config, MAX_SENSORS_IN_RING, RankBy};
 use arcs::{Arcs, Evidence, SweepPoint};
 use decay::{Decay, Look};
@@ -1510,25 +1510,33 @@ impl EvidenceMap {
         // the path; the rest are not looked at (`consider` would find them out of it).
         let disc = path
             .bound()
-            .map(|b| (pose * b.centre, b.radius + r))
-            .filter(|(c, radius)| c.x.is_finite() && c.y.is_finite() && radius.is_finite());
+            .map(|b| Bound {
+                centre: pose * b.centre,
+                radius: b.radius + r,
+            })
+            .filter(|b| b.centre.x.is_finite() && b.centre.y.is_finite() && b.radius.is_finite());
+        // The cells within `k` of the centre (`at` along the axis) whose centres lie
+        // within `half` of `mid`, as a range of world indices (empty if `from > to`).
+        let within = |at: i32, mid: f64, half: f64| {
+            (
+                (at - k).max(((mid - half) / r - 0.5).ceil() as i32),
+                (at + k).min(((mid + half) / r - 0.5).floor() as i32),
+            )
+        };
         let (rows_from, rows_to) = match disc {
-            Some((c, radius)) => (
-                (centre.0 - k).max(((c.x - radius) / r - 0.5).ceil().max(-1e9) as i32),
-                (centre.0 + k).min(((c.x + radius) / r - 0.5).floor().min(1e9) as i32),
-            ),
+            Some(b) => within(centre.0, b.centre.x, b.radius),
             None => (centre.0 - k, centre.0 + k),
         };
         for ix in rows_from..=rows_to {
             // The row's world columns: all within `k` of the centre, or the chord of the
             // disc.
             let (iy_from, iy_to) = match disc {
-                Some((c, radius)) => {
-                    let dx = (f64::from(ix) + 0.5) * r - c.x;
-                    let half = (radius * radius - dx * dx).max(0.0).sqrt();
-                    (
-                        (centre.1 - k).max(((c.y - half) / r - 0.5).ceil().max(-1e9) as i32),
-                        (centre.1 + k).min(((c.y + half) / r - 0.5).floor().min(1e9) as i32),
+                Some(b) => {
+                    let dx = (f64::from(ix) + 0.5) * r - b.centre.x;
+                    within(
+                        centre.1,
+                        b.centre.y,
+                        (b.radius * b.radius - dx * dx).max(0.0).sqrt(),
                     )
                 }
                 None => (centre.1 - k, centre.1 + k),
@@ -1615,7 +1623,7 @@ impl EvidenceMap {
                 let (s, c) = self.echo_arcs.direct(n, k);
                 let q = pl.pose * Point2::new(pl.range_m * c, pl.range_m * s);
                 // Beyond the path's bound: never in the path.
-                if disc.is_some_and(|(c, radius)| (q - c).norm_squared() > radius * radius) {
+                if disc.is_some_and(|b| !b.holds(q, 0.0)) {
                     continue;
                 }
                 let l = self.log_odds_in(&window, q, look);
