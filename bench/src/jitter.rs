@@ -121,16 +121,15 @@ pub fn per_10_min(count: u64, secs: u32) -> f64 {
     count as f64 * 600.0 / f64::from(secs.max(1))
 }
 
-/// `late` ticks per second of the hypervisor's steal of the loops' CPU, `steal_ticks`
-/// of `/proc/stat` at `ms_per_tick` each; none without steal.
+/// `late` ticks per second of the hypervisor's steal of the loops' CPU, `steal_s`
+/// seconds of it; none without steal.
 ///
 /// On a VM whose host takes the vCPU away in bursts, a side's late ticks follow the
 /// steal that fell on its rounds, and the raw counts of two sides run one after the
 /// other compare where the bursts fell. Per second of steal, two loops that lose
 /// ticks to the host alike come out alike.
-pub fn per_steal_second(late: u64, steal_ticks: u64, ms_per_tick: f64) -> Option<f64> {
-    let secs = steal_ticks as f64 * ms_per_tick / 1000.0;
-    (secs > 0.0).then(|| late as f64 / secs)
+pub fn per_steal_second(late: u64, steal_s: f64) -> Option<f64> {
+    (steal_s > 0.0).then(|| late as f64 / steal_s)
 }
 
 /// Whether a count meets the goal: at most 1.5× cyclictest's (so none when it had
@@ -776,26 +775,24 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         }
         // The late ticks per second of steal of the loops' CPU (information: the goal
         // is the counts).
-        let tick_ms = crate::machine::ms_per_tick();
-        let (n, m) = (later_than(&ours.hist, 1), later_than(&reference.hist, 1));
-        let (x, y) = (
-            per_steal_second(n, ours.steal.cpu.0, tick_ms),
-            per_steal_second(m, reference.steal.cpu.0, tick_ms),
-        );
-        let shown = |v: Option<f64>, late: u64, steal_ticks: u64| match v {
-            Some(v) => format!(
-                "{v:.0} ({late} in {:.2} s of steal)",
-                steal_ticks as f64 * tick_ms / 1000.0
-            ),
-            None => format!("no steal ({late} late)"),
+        let steal_s = |side: &Side| side.steal.cpu.0 as f64 * crate::machine::ms_per_tick() / 1e3;
+        let shown = |side: &Side| {
+            let (late, secs) = (later_than(&side.hist, 1), steal_s(side));
+            let rate = per_steal_second(late, secs);
+            let text = match rate {
+                Some(v) => format!("{v:.0} ({late} in {secs:.2} s of steal)"),
+                None => format!("no steal ({late} late)"),
+            };
+            (rate, text)
         };
+        let ((x, ours_s), (y, ref_s)) = (shown(&ours), shown(&reference));
         section.rows.push(Row::info(
             format!(
                 "ticks later than 1 ms per second of CPU {}'s steal, {condition}",
                 o.cpu
             ),
-            shown(x, n, ours.steal.cpu.0),
-            format!("cyclictest {}", shown(y, m, reference.steal.cpu.0)),
+            ours_s,
+            format!("cyclictest {ref_s}"),
             match (x, y) {
                 (Some(x), Some(y)) => times(ratio(x, y)),
                 _ => "—".into(),
@@ -950,11 +947,11 @@ mod tests {
 
     #[test]
     fn late_ticks_per_second_of_steal() {
-        // 4304 late ticks in 1665 steal ticks of 10 ms: 258.5 a second of steal.
-        let v = per_steal_second(4304, 1665, 10.0).expect("steal");
+        // 4304 late ticks in 16.65 s of steal: 258.5 a second of steal.
+        let v = per_steal_second(4304, 16.65).expect("steal");
         assert!((v - 4304.0 / 16.65).abs() < 1e-9, "{v}");
-        assert_eq!(per_steal_second(12, 0, 10.0), None, "no steal, no rate");
-        assert_eq!(per_steal_second(0, 3, 10.0), Some(0.0));
+        assert_eq!(per_steal_second(12, 0.0), None, "no steal, no rate");
+        assert_eq!(per_steal_second(0, 0.03), Some(0.0));
     }
 
     fn stall(class: Class, steal_ticks: Option<u64>) -> Stall {
