@@ -903,9 +903,11 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
                  side's count by the steal that fell on its own rounds: on a host that takes the \
                  vCPU away in bursts, the counts of two sides run one after the other follow where \
                  the bursts fell, and two loops that lose ticks to the host alike come out alike \
-                 per second of steal. The kernel's preemption: {}. Under `none` or `voluntary`, a \
-                 stall of class \"other\" in which a normal task held the CPU is that task's system \
-                 call, which the kernel let run on before the woken loop. {pin_note}",
+                 per second of steal. The kernel's preemption: {}. Under `none` or `voluntary`, the \
+                 woken loop cannot take the CPU from a normal task inside a system call, so a stall \
+                 of class \"other\" can be that call running on; whether the vCPU was also stopped \
+                 with the task current, the trace cannot tell, and the steal kept with the stall is \
+                 the only sign. {pin_note}",
                 o.rounds,
                 o.run_secs(),
                 o.measured_secs(),

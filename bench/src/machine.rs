@@ -100,9 +100,8 @@ pub fn facts() -> Machine {
 ///
 /// It decides whether a real-time loop can take the CPU from a normal task inside a
 /// system call: under `none` or `voluntary`, the loop waits until the call returns or
-/// reaches a preemption point, so another task's long system call is a stall of the
-/// loop that neither the loop nor the hypervisor causes (class "other" in the jitter
-/// notes).
+/// reaches a preemption point, so another task's long system call can stall the loop
+/// without the loop or the hypervisor causing it (class "other" in the jitter notes).
 pub fn preemption(cmdline: &str, debugfs: &str, version: &str) -> String {
     let consequence = |mode: &str| match mode {
         "none" | "voluntary" => format!(
