@@ -1,5 +1,5 @@
 //! Tick jitter of hapticd's haptic loop against `cyclictest` (Debian `rt-tests`) at
-//! the same SCHED_FIFO priority, interval and CPU pin, interleaved A B A B (SPEC §14);
+//! the same SCHED_FIFO priority, interval and CPU pin, interleaved A B B A (SPEC §14);
 //! then the same with `stress-ng` loading the other core. Jitter is the wake-up
 //! lateness, actual − scheduled, for both: hapticd's from its `--hgrm` log (tag
 //! `tick_jitter`), cyclictest's from its JSON histogram.
@@ -31,6 +31,23 @@ use std::time::Duration;
 /// The lateness thresholds of the counts (ms).
 pub const LATE_MS: [u64; 3] = [1, 5, 10];
 
+/// Rounds of a full run: 20 s per side each. The host takes the vCPU away in bursts
+/// that come and go within a minute or two (in the run of BENCHMARKS.md's "Tick
+/// jitter on a host stealing 5–9 % of the CPU", in 60 s rounds, one side's round
+/// lost 0.4 to 14.3 s of CPU 1 to steal, and a round and the other side's beside it
+/// differed up to elevenfold), so the counts of two sides follow where the
+/// bursts fell: the shorter the rounds, the more of them each side samples, and the
+/// more alike the host is to both. A round costs about 2 s of start and trace beside
+/// its 20 s.
+pub const FULL_ROUNDS: u32 = 30;
+
+/// Whether hapticd runs before cyclictest in round `round` (from 0): A B, then B A,
+/// and so on, so that a host whose steal drifts over a pair of runs does not load the
+/// same side each time.
+pub fn hapticd_first(round: u32) -> bool {
+    round % 2 == 1
+}
+
 /// Wake-ups later than this are attributed by tracing (ns).
 pub const STALL_NS: u64 = 5_000_000;
 
@@ -61,12 +78,12 @@ pub struct Options {
 }
 
 impl Options {
-    /// A full run (10 minutes per side and condition, in 10 rounds) or a quick one
-    /// (20 s in 2 rounds); `secs` overrides the duration.
+    /// A full run (10 minutes per side and condition, in [`FULL_ROUNDS`] rounds) or a
+    /// quick one (20 s in 2 rounds); `secs` overrides the duration.
     pub fn new(quick: bool, secs: Option<u32>) -> Self {
         Self {
             secs: secs.unwrap_or(if quick { 20 } else { 600 }).max(1),
-            rounds: if quick { 2 } else { 10 },
+            rounds: if quick { 2 } else { FULL_ROUNDS },
             cpu: 1,
             priority: 80,
             trace: true,
@@ -704,25 +721,28 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         let result = (|| -> Result<()> {
             for round in 0..o.rounds {
                 let scene = Scene::new("jitter", &ctx.hapticd)?;
-                crate::progress(format!(
-                    "jitter ({condition}): round {}/{}, cyclictest {} s",
-                    round + 1,
-                    o.rounds,
-                    o.run_secs()
-                ));
-                let cmd = reference.measure(&o, &mut trace, || run_cyclictest(&o, &scene))?;
-                if round == 0 && !loaded {
-                    section.commands.push(cmd);
-                }
-                crate::progress(format!(
-                    "jitter ({condition}): round {}/{}, hapticd {} s",
-                    round + 1,
-                    o.rounds,
-                    o.run_secs()
-                ));
-                let cmd = ours.measure(&o, &mut trace, || run_hapticd(ctx, &o, &scene))?;
-                if round == 0 && !loaded {
-                    section.commands.push(cmd);
+                let sides = if hapticd_first(round) {
+                    [true, false]
+                } else {
+                    [false, true]
+                };
+                for hapticd in sides {
+                    crate::progress(format!(
+                        "jitter ({condition}): round {}/{}, {} {} s",
+                        round + 1,
+                        o.rounds,
+                        if hapticd { "hapticd" } else { "cyclictest" },
+                        o.run_secs()
+                    ));
+                    let cmd = if hapticd {
+                        ours.measure(&o, &mut trace, || run_hapticd(ctx, &o, &scene))?
+                    } else {
+                        reference.measure(&o, &mut trace, || run_cyclictest(&o, &scene))?
+                    };
+                    // The commands once: cyclictest's, then hapticd's (round 0's order).
+                    if round == 0 && !loaded {
+                        section.commands.push(cmd);
+                    }
                 }
             }
             Ok(())
@@ -879,8 +899,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         section.notes.insert(
             0,
             format!(
-                "A B A B: {} rounds of cyclictest then hapticd, {} s each, per condition ({} s per side \
-                 and condition; counts are scaled to 10 minutes). Both at \
+                "A B B A: {} rounds of cyclictest and hapticd, {} s each, cyclictest first in every \
+                 other round and hapticd in the rest, per condition ({} s per side and condition; \
+                 counts are scaled to 10 minutes). Both at \
                  SCHED_FIFO priority {}, 1 ms interval, clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, \
                  mlockall, the measuring thread pinned to CPU {}. hapticd runs the whole daemon (fed by \
                  the pty at 20 Hz with a twist, publishing every tick), its input threads pinned to \
@@ -945,6 +966,18 @@ mod tests {
         assert!(count_met(0.0, 0.0), "none against none meets the goal");
         assert!(count_met(15.0, 10.0) && !count_met(16.0, 10.0));
         assert!(!count_met(1.0, 0.0));
+    }
+
+    #[test]
+    fn the_rounds_alternate_which_side_runs_first() {
+        let order: Vec<bool> = (0..4).map(hapticd_first).collect();
+        assert_eq!(order, [false, true, false, true]);
+        // A full run has as many rounds with hapticd first as with cyclictest first.
+        let o = Options::new(false, None);
+        assert_eq!(
+            (0..o.rounds).filter(|&r| hapticd_first(r)).count() * 2,
+            o.rounds as usize
+        );
     }
 
     #[test]
@@ -1038,7 +1071,7 @@ mod tests {
     #[test]
     fn durations_split_into_rounds() {
         let full = Options::new(false, None);
-        assert_eq!((full.secs, full.rounds, full.run_secs()), (600, 10, 60));
+        assert_eq!((full.secs, full.rounds, full.run_secs()), (600, 30, 20));
         let quick = Options::new(true, Some(30));
         assert_eq!((quick.run_secs(), quick.measured_secs()), (15, 30));
         let args = cyclictest_args(&quick, std::path::Path::new("/tmp/x.json"));

@@ -33,10 +33,10 @@ struct Cli {
     #[arg(long, global = true)]
     quick: bool,
     /// Seconds of the jitter benchmark per side (hapticd, cyclictest) and condition
-    /// (idle, loaded), in 10 rounds (2 with --quick); default 600, or 20 with --quick.
+    /// (idle, loaded), in 30 rounds (2 with --quick); default 600, or 20 with --quick.
     #[arg(long, global = true)]
     jitter_secs: Option<u32>,
-    /// Only one part of the jitter benchmark: `interleaved` (A B A B, the goal rows) or
+    /// Only one part of the jitter benchmark: `interleaved` (A B B A, the goal rows) or
     /// `side-by-side` (both loops at once on one CPU: whose the stalls are).
     #[arg(long, global = true, value_enum)]
     jitter_only: Option<JitterPart>,
