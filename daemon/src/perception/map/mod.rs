@@ -103,7 +103,8 @@
 //! axis, counted from the window's corner (so the window test and the floor are one
 //! range test and a truncation), and its storage slot from two small tables of the
 //! window's rows and columns, without a division; each ring's points are found first
-//! and its cells updated after, so many cells' loads are under way at once, and the
+//! and its cells updated after (a free sweep's, all its rings' points first, in one
+//! update loop a reading), so many cells' loads are under way at once, and the
 //! band's points are found once, for the conflict resolution's peak and its evidence
 //! alike; the free rings and the band are found and updated each in a small loop of
 //! its own ([`find_free`], [`add_free`], [`add_band`]), which keeps the pose, the
@@ -636,14 +637,27 @@ fn evidence_of(p: &Params) -> Evidence {
     }
 }
 
-/// Room for the longest band's points: its rings, one a cell apart, over the echo's
-/// cone, at the longest tabled arc.
+/// Room for the most points a reading sweeps at once: the longest band's (its rings,
+/// one a cell apart, over the echo's cone, at the longest tabled arc), or the longest
+/// free sweep's, whose rings [`EvidenceMap::settle`] finds all before it updates any:
+/// from `reliable_range` in, the free cone's arc and, with `big_echoes`, at most the
+/// whole echo arc for the stripe's two sides.
 fn ring_capacity(p: &Params) -> usize {
     let rings = (p.band / p.resolution).ceil() as usize + 2;
-    rings
+    let band = rings
         * arc_sizes(p, p.echo_half_angle)
             .1
-            .max(arc_sizes(p, p.half_angle).1)
+            .max(arc_sizes(p, p.half_angle).1);
+    let mut free = 0;
+    let mut rho = p.reliable_range;
+    while rho > 0.0 {
+        free += arc_points(p.half_angle, rho, p.resolution);
+        if p.big_echoes {
+            free += arc_points(p.echo_half_angle, rho, p.resolution);
+        }
+        rho -= p.resolution;
+    }
+    band.max(free)
 }
 
 /// The tabled arcs of a map's settings.
@@ -1031,6 +1045,10 @@ impl EvidenceMap {
                     *f &= !IS_BIG;
                 }
             }
+            let room = ring_capacity(&params);
+            if self.ring.capacity() < room {
+                self.ring = Vec::with_capacity(room);
+            }
             self.params = params;
             // A new threshold or a longer decay can raise what had faded.
             self.reraise();
@@ -1334,11 +1352,16 @@ impl EvidenceMap {
             let look = self.decay.look(u.stamp_ns);
             // The tags given since this reading's: the later bands of the batch.
             let later = self.tag.wrapping_sub(u.tag) & TAG_MASK;
+            // Every ring's cells found first, the farthest ring's first, and then
+            // updated in that order: what one update loop per ring would do, since a
+            // free update never makes a cell big, so the stripe's test of [`IS_BIG`]
+            // before the nearer rings' updates only lets by points that
+            // [`add_free`] turns away (it looks at the cell's own mark).
+            ring.clear();
             let mut rho = u.rho;
             while rho > 0.0 {
                 let w = 1.0 / (1.0 + (rho / p.range_half_weight).powi(2));
                 let n = arc_points(a, rho, step);
-                ring.clear();
                 find_free::<false>(
                     arcs.sweep_or(n, evidence_of(&p), &mut spare),
                     (rho, w),
@@ -1367,15 +1390,15 @@ impl EvidenceMap {
                         );
                     }
                 }
-                add_free(
-                    &ring,
-                    (u.tag, later, u.sensor_cells),
-                    (weight, look),
-                    &self.params,
-                    (&mut self.cells, &mut self.flags),
-                );
                 rho -= step;
             }
+            add_free(
+                &ring,
+                (u.tag, later, u.sensor_cells),
+                (weight, look),
+                &self.params,
+                (&mut self.cells, &mut self.flags),
+            );
         }
         self.n_unswept = 0;
         self.ring = ring;
