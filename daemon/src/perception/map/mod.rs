@@ -1792,6 +1792,26 @@ mod tests {
         }
     }
 
+    /// A reading that reads nothing sweeps its whole cone out to the reliable range,
+    /// the longest free sweep there is: its rings' cells, all found before any is
+    /// updated, fit the room reserved when the map was made, with big echoes and
+    /// without (a reload), so no sweep allocates.
+    #[test]
+    fn the_longest_free_sweep_fits_the_room_reserved_for_it() {
+        for big_echoes in [true, false] {
+            let (mut m, mut config) = map(f64::INFINITY);
+            config.perception.map.big_echoes = big_echoes;
+            m.reconfigure(&config);
+            let room = m.ring.capacity();
+            for k in 0..4u64 {
+                let pose = Isometry2::new(nalgebra::Vector2::new(0.1 * k as f64, 0.0), 0.3);
+                m.insert(1, 10.0, k * 100 * MS, &pose, Point2::origin(), 0.0);
+                assert!(m.ring.len() > 100, "the cone's rings were swept");
+            }
+            assert_eq!(m.ring.capacity(), room, "big echoes {big_echoes}");
+        }
+    }
+
     #[test]
     fn the_band_lies_behind_the_range_and_the_way_to_it_is_free() {
         let (mut m, config) = map(2.0);
