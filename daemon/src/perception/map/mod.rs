@@ -2550,6 +2550,20 @@ mod tests {
         out
     }
 
+    /// A map that took `history` one by one, 10 ms apart, and then `batch` deferred, 1
+    /// ms apart, its free sweeps waiting; and the first of the batch's times.
+    fn batch_taken(history: &[Taken], batch: &[Taken]) -> (EvidenceMap, u64) {
+        let (mut m, _) = map(2.0);
+        for (k, &(s, r, p)) in history.iter().enumerate() {
+            m.insert(s, r, k as u64 * 10 * MS, &pose_of(p), Point2::origin(), 0.0);
+        }
+        let t0 = history.len() as u64 * 10 * MS;
+        for (k, &(s, r, p)) in batch.iter().enumerate() {
+            m.insert_deferred(s, r, t0 + k as u64 * MS, &pose_of(p), Point2::origin(), 0.0);
+        }
+        (m, t0)
+    }
+
     fn readings() -> impl proptest::strategy::Strategy<Value = Vec<Taken>> {
         proptest::collection::vec(
             (
@@ -2629,14 +2643,7 @@ mod tests {
         /// never missing an obstacle the settled map has.
         #[test]
         fn settling_a_batch_only_lowers_its_cells(history in readings(), batch in readings()) {
-            let (mut m, _) = map(2.0);
-            for (k, &(s, r, p)) in history.iter().enumerate() {
-                m.insert(s, r, k as u64 * 10 * MS, &pose_of(p), Point2::origin(), 0.0);
-            }
-            let t0 = history.len() as u64 * 10 * MS;
-            for (k, &(s, r, p)) in batch.iter().enumerate() {
-                m.insert_deferred(s, r, t0 + k as u64 * MS, &pose_of(p), Point2::origin(), 0.0);
-            }
+            let (mut m, t0) = batch_taken(&history, &batch);
             let now = t0 + 50 * MS;
             let early = every_cell(&m, now);
             m.settle();
@@ -2645,6 +2652,39 @@ mod tests {
             // time and then on, the same in exact arithmetic, e^−a·e^−b = e^−(a+b).)
             for (i, (e, s)) in early.iter().zip(&settled).enumerate() {
                 proptest::prop_assert!(*s <= e + 1e-6, "cell {}: {} early, {} settled", i, e, s);
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// A free sweep never makes a cell big, and every slot's flags tell whether its
+        /// cell is big: what lets [`EvidenceMap::settle`] find the cells of all of a
+        /// sweep's rings, testing the stripe's points against the flags, before it
+        /// updates any (a point that test lets by, [`add_free`] turns away by the cell's
+        /// own mark, so the updates are those of a loop a ring).
+        #[test]
+        fn settling_a_batch_makes_no_cell_big_and_the_flags_tell_the_big_ones(
+            history in readings(),
+            batch in readings(),
+        ) {
+            let (mut m, _) = batch_taken(&history, &batch);
+            let big = |m: &EvidenceMap| -> Vec<(usize, u32)> {
+                m.cells
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.mark & super::BIG != 0)
+                    .map(|(i, c)| (i, c.key))
+                    .collect()
+            };
+            let before = big(&m);
+            m.settle();
+            for cell in big(&m) {
+                proptest::prop_assert!(before.contains(&cell), "slot {} made big", cell.0);
+            }
+            for (i, c) in m.cells.iter().enumerate() {
+                proptest::prop_assert_eq!(m.flags[i] & super::IS_BIG != 0, c.mark & super::BIG != 0, "slot {}", i);
             }
         }
     }
