@@ -1045,10 +1045,9 @@ impl EvidenceMap {
                     *f &= !IS_BIG;
                 }
             }
-            let room = ring_capacity(&params);
-            if self.ring.capacity() < room {
-                self.ring = Vec::with_capacity(room);
-            }
+            // Room for the new settings' longest sweep (nothing if it is there).
+            self.ring.clear();
+            self.ring.reserve(ring_capacity(&params));
             self.params = params;
             // A new threshold or a longer decay can raise what had faded.
             self.reraise();
@@ -1794,15 +1793,24 @@ mod tests {
 
     /// A reading that reads nothing sweeps its whole cone out to the reliable range,
     /// the longest free sweep there is: its rings' cells, all found before any is
-    /// updated, fit the room reserved when the map was made, with big echoes and
-    /// without (a reload), so no sweep allocates.
+    /// updated, fit the room reserved when the map was made, or by the reload that
+    /// turned big echoes on (the stripe's sides add to each ring), so no sweep
+    /// allocates.
     #[test]
     fn the_longest_free_sweep_fits_the_room_reserved_for_it() {
-        for big_echoes in [true, false] {
-            let (mut m, mut config) = map(f64::INFINITY);
+        for big_echoes in [false, true] {
+            let mut config = Config::default();
+            config.perception.map.unobserved_decay = f64::INFINITY;
+            config.perception.map.big_echoes = false;
+            let mut m = EvidenceMap::new(&config);
             config.perception.map.big_echoes = big_echoes;
             m.reconfigure(&config);
             let room = m.ring.capacity();
+            // Every slot flagged big: the stripe's points are all found, the most a
+            // sweep can hold ([`add_free`] turns them away by the cells' own marks).
+            for f in &mut m.flags {
+                *f |= super::IS_BIG;
+            }
             for k in 0..4u64 {
                 let pose = Isometry2::new(nalgebra::Vector2::new(0.1 * k as f64, 0.0), 0.3);
                 m.insert(1, 10.0, k * 100 * MS, &pose, Point2::origin(), 0.0);
