@@ -152,29 +152,20 @@ fn every_run_is_scored_and_has_its_free_time() {
         "{}",
         brief(&person)
     );
-    // A person walking ahead: under the exponential and increasing-linear laws the
-    // shipped map keeps a ghost in the blind gap and the platform stands for good; under
-    // the other two it follows them and drives on; the per-reading references, which
-    // keep no map, all reach the goal (the README's map section).
+    // A person walking ahead: under every law the shipped map follows them and drives
+    // on once they have stepped aside. Under the exponential and increasing-linear laws
+    // it kept the ghost their echo left 18° off a front sensor's axis, beside the path,
+    // and the platform stood before it for good (81–87 % phantom) until
+    // `off_axis_fades`; no run is near that now. The per-reading references, which keep
+    // no map, all reach the goal (the README's map section).
     let walker: Vec<&Row> = rows
         .iter()
         .filter(|r| r.scenario == "person_walks_ahead")
         .collect();
     assert!(!walker.is_empty() && walker.iter().all(|r| !r.clear_course && !r.collided));
     for r in walker.iter().filter(|r| r.shipped) {
-        let held = matches!(r.law, LawKind::Exponential | LawKind::IncreasingLinear);
-        assert_eq!(r.finished, !held, "{}", brief(&[*r]));
-        // As the table rounds it.
-        let p = (r.score.phantom_pct * 10.0).round() / 10.0;
-        assert!(
-            if held {
-                (81.0..=87.0).contains(&p)
-            } else {
-                (3.0..=7.0).contains(&p)
-            },
-            "{p} {}",
-            brief(&[*r])
-        );
+        assert!(r.finished, "{}", brief(&[*r]));
+        assert!(r.score.phantom_pct < 20.0, "{}", brief(&[*r]));
     }
     let references: Vec<&Row> = walker.iter().copied().filter(|r| !r.shipped).collect();
     assert!(

@@ -43,9 +43,9 @@ pub struct MapConfig {
     /// cell untouched by any reading for `perception.stale_after` is unobserved. Equal
     /// to `decay`: the plain decay, as if every cell were watched. `inf` keeps a thin post
     /// that fell into the blind gap before the front corners (the course's chair and
-    /// smooth 3-inch dowel are hit less, or not at all); a cell `big_echoes` marks big
-    /// fades at `decay` all the same, so the ghost of a person who has gone does not
-    /// stay before the platform.
+    /// smooth 3-inch dowel are hit less, or not at all); a cell `big_echoes` marks big,
+    /// or `off_axis_fades` off-axis, fades at `decay` all the same, so the ghost of a
+    /// person who has gone does not stay before the platform.
     pub unobserved_decay: f64,
     /// Width of the band of occupied evidence behind the measured range (m): the range
     /// is the nearest echo, so the band starts there.
@@ -62,6 +62,16 @@ pub struct MapConfig {
     /// and adds free evidence to it (weighted by pattern D's γ). A cell raised from
     /// near an axis, where a thin post is heard, is not big, and the stripe leaves it.
     pub big_echoes: bool,
+    /// Whether a cell that only echoes from beyond pattern A's cone have raised fades at
+    /// `decay` once unobserved, rather than at `unobserved_decay`. An echo far off its
+    /// axis is one point of a wide arc, which the echo's source may lie anywhere on; a
+    /// target some echo heard within pattern A's cone (`sonar.half_angle_a_deg`, where
+    /// even a quarter-inch dowel is heard, and the arc is narrowest) is located, and is
+    /// kept. Every point around the platform lies within about half the ring's spacing
+    /// of some sensor's axis, so a post that is approached is heard near an axis before
+    /// it falls into a blind gap; the ghost an echo left far off its axis (a person who
+    /// walked on) does not stand before the platform for good.
+    pub off_axis_fades: bool,
     /// Whether an occupied cell is cleared only by looks along about the way it was
     /// heard. A smooth surface echoes only where its normal from the sensor lies in the
     /// beam, so a cone that meets it more obliquely hears nothing and would clear a wall
@@ -133,6 +143,7 @@ impl Default for MapConfig {
             band: 0.1,
             conflict: 4.0,
             big_echoes: true,
+            off_axis_fades: true,
             specular: true,
             cross_check: true,
             judge_at_range: true,

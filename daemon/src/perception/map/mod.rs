@@ -36,6 +36,17 @@
 //! ghost of a person who has gone fades, and a chair leg carried into the gap before
 //! the front corners stays.
 //!
+//! Nor is a cell located that only echoes from far off their axes raised: an echo
+//! beyond pattern A's cone (`sonar.half_angle_a_deg`, where even a quarter-inch dowel
+//! echoes) is one point of a wide arc, which its source may lie anywhere on. With
+//! `off_axis_fades` such a cell is marked [`OFF_AXIS`], and fades at the plain decay
+//! unobserved, as a big one does; an echo from within pattern A's cone clears the mark,
+//! and so does free evidence that leaves the cell free. Every point around the ring is
+//! within about half the sensors' spacing of some axis, so a post the platform nears
+//! is heard near an axis before it falls into a blind gap, and is kept; the ghost a
+//! person walking ahead left beside the path, heard 18° off a front sensor's axis,
+//! no longer holds the platform for good.
+//!
 //! An echo whose range has not changed while its sensor travelled `slide_distance`
 //! slides along with the platform: a rough wall beside the path, heard at the edge of
 //! a front sensor's cone. The points of its arc that the sensor was farther from, at
@@ -144,7 +155,7 @@ use arcs::{Arcs, Evidence, SweepPoint};
 use decay::{Decay, Look};
 use nalgebra::{Isometry2, Point2};
 
-/// [`Cell::mark`]'s low byte: the sensor and [`BIG`].
+/// [`Cell::mark`]'s low byte: the sensor, [`OFF_AXIS`] and [`BIG`].
 const SENSOR_BITS: u32 = 8;
 /// The reading tags run over the 16 bits of [`Cell::mark`] above its two low bytes
 /// (the sensor's and the facing's, [`FACING_SHIFT`]); when they wrap, every cell's tag
@@ -165,6 +176,13 @@ const FACING_PER_RADIAN: f64 = 256.0 / std::f64::consts::TAU;
 /// it, and it fades at the plain decay even unobserved (see the module's text). Sensor
 /// ids are at most 12, in the bits below.
 const BIG: u32 = 0x80;
+
+/// The bit of [`Cell::mark`] that says every echo that raised the cell since it last
+/// held no occupied evidence came from beyond pattern A's cone off its sensor's axis
+/// (`off_axis_fades`): the cell is one point of wide arcs, not a target located near
+/// an axis, so it fades at the plain decay even unobserved, as a [`BIG`] cell does.
+/// An echo from within pattern A's cone clears it, and the cell is kept unobserved.
+const OFF_AXIS: u32 = 0x40;
 
 /// [`EvidenceMap::flags`]: the cell's raw log-odds reach the occupied threshold.
 const RAISED: u8 = 1;
@@ -188,7 +206,7 @@ struct Cell {
     /// The tag of the reading that last touched the cell (so one reading counts once
     /// per cell) in the high 16 bits ([`TAG_SHIFT`]); the facing of the look that last
     /// raised it in bits 8–15 ([`FACING_SHIFT`]); the sensor whose reading last raised
-    /// it (bits 0–6) and [`BIG`] (bit 7).
+    /// it (bits 0–5), [`OFF_AXIS`] (bit 6) and [`BIG`] (bit 7).
     mark: u32,
 }
 
@@ -211,13 +229,14 @@ fn key(ix: i32, iy: i32) -> u32 {
 
 impl Cell {
     fn sensor(&self) -> u8 {
-        (self.mark & (BIG - 1)) as u8
+        (self.mark & (OFF_AXIS - 1)) as u8
     }
 
-    /// The log-odds decayed as seen in `look`.
+    /// The log-odds decayed as seen in `look`: a [`BIG`] or [`OFF_AXIS`] cell at the
+    /// plain decay, watched or not.
     #[inline(always)]
     fn decayed(&self, look: Look) -> f32 {
-        look.apply_or_plain(self.odds, self.weight, self.mark & BIG != 0)
+        look.apply_or_plain(self.odds, self.weight, self.mark & (BIG | OFF_AXIS) != 0)
     }
 }
 
@@ -318,6 +337,9 @@ struct Params {
     /// echo's cone with a smaller positive one lies in the stripe.
     big_echoes: bool,
     stripe_gamma: f64,
+    /// Pattern D's γ at pattern A's half-angle, with `off_axis_fades` (−∞ without):
+    /// an echo from a point of a higher γ was heard within pattern A's cone.
+    near_gamma: f64,
     /// How far (in 256ths of a turn) a look may be from the way an occupied cell was
     /// heard for its free evidence to count there; 255 for every look.
     specular: u8,
@@ -335,6 +357,11 @@ struct Params {
 }
 
 impl Params {
+    /// Whether an echo from beyond pattern A's cone marks its cells [`OFF_AXIS`].
+    fn off_axis_fades(&self) -> bool {
+        self.near_gamma > f64::NEG_INFINITY
+    }
+
     /// Whether a reading of `range_m` is at the sensor's floor, `sonar.min_range`:
     /// anything nearer reads the same.
     fn at_floor(&self, range_m: f64) -> bool {
@@ -374,6 +401,12 @@ impl Params {
             stripe_gamma: {
                 let u = s.half_angle(s.pattern) / s.half_angle_d_deg.to_radians();
                 1.0 - u * u
+            },
+            near_gamma: if m.off_axis_fades {
+                let u = s.half_angle_a_deg / s.half_angle_d_deg;
+                1.0 - u * u
+            } else {
+                f64::NEG_INFINITY
             },
             // 255 (more than any two facings are apart, 128): every look clears.
             specular: if m.specular {
@@ -530,6 +563,10 @@ struct RingCell {
     /// The point lies in the wide stripe: on the band, its echo marks the cell
     /// [`BIG`]; inside the cone, its free evidence goes only to a big cell.
     wide: bool,
+    /// The point lies within pattern A's cone, or `off_axis_fades` is off: on the
+    /// band, its echo clears the cell's [`OFF_AXIS`] (an echo from beyond it sets it
+    /// on a cell that held no occupied evidence, and keeps it on one that did).
+    near: bool,
     /// The direction the sensor looks at the point along ([`FACING_SHIFT`]).
     facing: u8,
 }
@@ -767,6 +804,13 @@ fn add_band(
                 u32::from(point.facing) << FACING_SHIFT
                     | u32::from(sensor)
                     | if point.wide { BIG } else { held.mark & BIG }
+                    | if point.near {
+                        0
+                    } else if decayed > 0.0 {
+                        held.mark & OFF_AXIS
+                    } else {
+                        OFF_AXIS
+                    }
             } else {
                 held.mark & KEPT
             };
@@ -852,6 +896,8 @@ fn find_free<const STRIPE: bool>(
             // (free · γ) · w, as it always was (γ_D in the stripe).
             delta: (point.free * w) as f32,
             wide: STRIPE,
+            // Free evidence keeps a cell's [`OFF_AXIS`] as it is.
+            near: true,
             // Found only where it is needed, by [`add_free`].
             facing: 0,
         };
@@ -894,8 +940,11 @@ fn add_free(
         }
         let odds = clamp_log_odds(decayed + point.delta, p.min, p.max);
         // Free evidence keeps the sensor, the bigness and the facing ([`add_band`]'s
-        // `delta ≤ 0` case).
-        Some((odds, tag << TAG_SHIFT | held.mark & KEPT))
+        // `delta ≤ 0` case), and [`OFF_AXIS`] while occupied evidence is left: a cell
+        // it takes to free or below was not left by echoes at all, and fades as free
+        // evidence does, kept unobserved.
+        let kept = if odds > 0.0 { KEPT } else { KEPT & !OFF_AXIS };
+        Some((odds, tag << TAG_SHIFT | held.mark & kept))
     });
 }
 
@@ -1036,6 +1085,12 @@ impl EvidenceMap {
             }
             self.decay
                 .set_unobserved(params.watch_ns, params.unobserved_decay_ns);
+            if !params.off_axis_fades() {
+                // No cell is off-axis any more: all are kept alike.
+                for c in &mut self.cells {
+                    c.mark &= !OFF_AXIS;
+                }
+            }
             if !params.big_echoes {
                 // No cell is big any more: all fade alike.
                 for c in &mut self.cells {
@@ -1284,6 +1339,7 @@ impl EvidenceMap {
                         // (occupied · γ · γ) · w, as it always was.
                         delta: (point.occupied * w) as f32,
                         wide: p.big_echoes && point.gamma < p.stripe_gamma,
+                        near: point.gamma >= p.near_gamma,
                         facing: point_facing,
                     });
                 }
@@ -2196,11 +2252,12 @@ mod tests {
 
     /// Someone big heard 35° off sensor 1's axis (in pattern D's stripe: only a big
     /// target is heard there), and a thin post heard on sensor 2's axis, each five
-    /// times, 100 ms apart, the last at 400 ms: the map with `big_echoes` as given, and
-    /// the person's and the post's points.
+    /// times, 100 ms apart, the last at 400 ms: the map with `big_echoes` as given (and
+    /// `off_axis_fades` as well), and the person's and the post's points.
     fn hear_person_and_post(big_echoes: bool) -> (EvidenceMap, Point2<f64>, Point2<f64>) {
         let mut config = Config::default();
         config.perception.map.big_echoes = big_echoes;
+        config.perception.map.off_axis_fades = big_echoes;
         let mut m = EvidenceMap::new(&config);
         let person = polar(Point2::origin(), 0.0, 1.22, 35.0);
         let post_sensor = Point2::new(0.0, -1.0);
@@ -2274,19 +2331,130 @@ mod tests {
         assert!((m.log_odds(post, now) - kept).abs() < 1e-4);
         let faded = heard_person * (-10.0 / map_config.decay).exp() as f32;
         assert!((m.log_odds(person, now) - faded).abs() < 1e-4);
-        // Without big_echoes, the person's cell is kept as well.
+        // Without big_echoes (nor off_axis_fades), the person's cell is kept as well.
         let (mut plain, person, _) = hear_person_and_post(false);
         let heard = plain.log_odds(person, t);
         look_away(&mut plain, 500 * MS, 10_400 * MS);
         let kept = heard * (-watch / map_config.decay).exp() as f32;
         assert!((plain.log_odds(person, now) - kept).abs() < 1e-4);
-        // And so it is once a reload turns big_echoes off: no cell stays big.
+        // And so it is once a reload turns both off: no cell stays big or off-axis.
         let (mut reloaded, person, _) = hear_person_and_post(true);
         let mut off = Config::default();
         off.perception.map.big_echoes = false;
+        off.perception.map.off_axis_fades = false;
         reloaded.reconfigure(&off);
         look_away(&mut reloaded, 500 * MS, 10_400 * MS);
         assert!((reloaded.log_odds(person, now) - kept).abs() < 1e-4);
+    }
+
+    /// The mark of the cell holding point `p`, which the map has seen.
+    fn mark(m: &EvidenceMap, p: Point2<f64>) -> u32 {
+        let (ix, iy) = m.cell_of(p);
+        m.cells[m.get(ix, iy).expect("seen")].mark
+    }
+
+    /// Sensor 2 at the origin, turned `deg` from +x, reads `range` five times 100 ms
+    /// apart from `from_ms`.
+    fn hear_turned(m: &mut EvidenceMap, deg: f64, range: f64, from_ms: u64) {
+        let turned = Isometry2::new(nalgebra::Vector2::zeros(), deg.to_radians());
+        for k in 0..5 {
+            m.insert(
+                2,
+                range,
+                (from_ms + k * 100) * MS,
+                &turned,
+                Point2::origin(),
+                0.0,
+            );
+        }
+    }
+
+    #[test]
+    fn a_cell_only_echoes_far_off_their_axes_raised_fades_unobserved_and_one_heard_near_an_axis_is_kept()
+     {
+        let config = Config::default();
+        let map_config = &config.perception.map;
+        let (a, c) = (config.sonar.half_angle_a_deg, config.sonar.half_angle_c_deg);
+        assert!(map_config.off_axis_fades && map_config.unobserved_decay.is_infinite());
+        let occupied = map_config.occupied_threshold as f32;
+        let watch = config.perception.stale_after;
+        let (t, now) = (400 * MS, 10_400 * MS);
+        // Sensor 1 hears an echo at 1.02 m on +x. Its arc is a ring about the sensor:
+        // the point (a + c) / 2 off the axis, beyond pattern A's cone but inside
+        // `sonar.pattern`'s (not the stripe, so not big), is one point of a wide arc.
+        let off = (a + c) / 2.0;
+        let ghost = polar(Point2::origin(), 0.0, 1.02, off);
+        let on_axis = polar(Point2::origin(), 0.0, 1.02, 0.0);
+        let mut m = EvidenceMap::new(&config);
+        hear_post(&mut m);
+        let heard = m.log_odds(ghost, t);
+        assert!(heard >= occupied, "{heard}");
+        assert_eq!(
+            mark(&m, ghost) & (super::BIG | super::OFF_AXIS),
+            super::OFF_AXIS
+        );
+        // On the axis the same readings located their target.
+        assert_eq!(mark(&m, on_axis) & super::OFF_AXIS, 0);
+        // Ten seconds in which no cone covers either: the ghost has faded at the plain
+        // decay, the target on the axis is kept as it was once unobserved.
+        look_away(&mut m, 500 * MS, now);
+        let faded = heard * (-10.0 / map_config.decay).exp() as f32;
+        assert!((m.log_odds(ghost, now) - faded).abs() < 1e-4);
+        let kept = m.log_odds(on_axis, t) * (-watch / map_config.decay).exp() as f32;
+        assert!((m.log_odds(on_axis, now) - kept).abs() < 1e-4);
+        // Heard again by a sensor that has it on its axis, the cell is located: an echo
+        // from within pattern A's cone clears the mark, and the cell is kept.
+        let mut m = EvidenceMap::new(&config);
+        hear_post(&mut m);
+        hear_turned(&mut m, off, 1.02, 500);
+        assert_eq!(mark(&m, ghost) & super::OFF_AXIS, 0);
+        let heard = m.log_odds(ghost, 900 * MS);
+        look_away(&mut m, 1_000 * MS, 10_900 * MS);
+        let kept = heard * (-watch / map_config.decay).exp() as f32;
+        assert!((m.log_odds(ghost, 10_900 * MS) - kept).abs() < 1e-4);
+        // Without off_axis_fades the off-axis cell is kept too.
+        let mut keep_all = config.clone();
+        keep_all.perception.map.off_axis_fades = false;
+        let mut m = EvidenceMap::new(&keep_all);
+        hear_post(&mut m);
+        assert_eq!(mark(&m, ghost) & super::OFF_AXIS, 0);
+        let heard = m.log_odds(ghost, t);
+        look_away(&mut m, 500 * MS, now);
+        let kept = heard * (-watch / map_config.decay).exp() as f32;
+        assert!((m.log_odds(ghost, now) - kept).abs() < 1e-4);
+        // And a reload that turns it off keeps every cell from then on.
+        let mut m = EvidenceMap::new(&config);
+        hear_post(&mut m);
+        m.reconfigure(&keep_all);
+        assert_eq!(mark(&m, ghost) & super::OFF_AXIS, 0);
+    }
+
+    #[test]
+    fn free_evidence_that_takes_an_off_axis_cell_to_free_clears_its_mark() {
+        let config = Config::default();
+        let off = (config.sonar.half_angle_a_deg + config.sonar.half_angle_c_deg) / 2.0;
+        let ghost = polar(Point2::origin(), 0.0, 1.02, off);
+        let mut m = EvidenceMap::new(&config);
+        hear_post(&mut m);
+        assert_ne!(mark(&m, ghost) & super::OFF_AXIS, 0);
+        // A sensor whose axis runs through the cell's centre and reads well beyond it.
+        let (ix, iy) = m.cell_of(ghost);
+        let towards = (f64::from(iy) + 0.5)
+            .atan2(f64::from(ix) + 0.5)
+            .to_degrees();
+        assert!((towards - off).abs() < 3.0, "{towards}");
+        let mut from = 500;
+        while m.log_odds(ghost, from * MS) > 0.0 {
+            assert_ne!(mark(&m, ghost) & super::OFF_AXIS, 0);
+            hear_turned(&mut m, towards, 3.0, from);
+            from += 500;
+            assert!(
+                from < 10_000,
+                "never cleared: {}",
+                m.log_odds(ghost, from * MS)
+            );
+        }
+        assert_eq!(mark(&m, ghost) & super::OFF_AXIS, 0);
     }
 
     #[test]
