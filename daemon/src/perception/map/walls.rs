@@ -75,9 +75,11 @@ impl Wall {
 }
 
 /// The offset along `n` of the wall that would give `reading` its echo: through the
-/// point at its range along the direction of its cone most nearly along `n`. None when
-/// no direction of the cone meets such a wall squarely enough ([`MIN_COS`]).
-pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<f64> {
+/// point at its range along the direction of its cone most nearly along `n`, and
+/// whether that is the foot of the perpendicular (the cone holds the normal) rather
+/// than the cone's edge. None when no direction of the cone meets such a wall squarely
+/// enough ([`MIN_COS`]).
+pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<(f64, bool)> {
     let rot = reading.pose.rotation;
     let axis = rot * Vector2::x();
     let (cos_a, sin_a) = (s.cos_half_angle, s.sin_half_angle);
@@ -91,15 +93,26 @@ pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<f64> {
     if dn < MIN_COS {
         return None;
     }
-    Some(n.dot(&reading.pose.translation.vector) + reading.range_m * dn)
+    Some((
+        n.dot(&reading.pose.translation.vector) + reading.range_m * dn,
+        dn == 1.0,
+    ))
 }
 
 /// The wall that explains `reading`, the latest of sensor slot `own`, with the
 /// platform's heading `heading` (rad, odometry frame) at its echo: of the walls it
 /// names along the platform's four axes, the one that the most other sensors' readings
-/// in `latest` name too, within the tolerance, and of those the most closely. None
+/// in `latest` name too, within the tolerance; of those, the one that most of these
+/// readings name through the foot of their perpendicular, the strongest echo a wall
+/// gives and the only one a smooth wall gives; and of those the most closely. None
 /// when the rule is off, the reading is clipped or saw nothing, or no other reading
 /// agrees.
+///
+/// The feet come before the closeness because two front sensors hearing something
+/// ahead at one range name both a wall ahead, through their feet, and a wall beside
+/// the path, through their cones' edges, a centimetre or two apart: the readings of a
+/// driving platform are taken 49 ms apart, and that moves the wall ahead by as much as
+/// the one beside. Taken as the wall beside, the echo ahead was explained away.
 pub fn explain(
     own: usize,
     reading: &Placed,
@@ -112,7 +125,7 @@ pub fn explain(
         return None;
     }
     let (cos_h, sin_h) = (heading.cos(), heading.sin());
-    let mut best: Option<(usize, f64, Wall)> = None;
+    let mut best: Option<((usize, usize), f64, Wall)> = None;
     // Ahead, to the left, behind and to the right.
     for n in [
         (cos_h, sin_h),
@@ -122,28 +135,29 @@ pub fn explain(
     ]
     .map(|(x, y)| Vector2::new(x, y))
     {
-        let Some(c) = offset(reading, &n, s) else {
+        let Some((c, foot)) = offset(reading, &n, s) else {
             continue;
         };
-        let (mut agree, mut err) = (0usize, 0.0f64);
+        let (mut agree, mut feet, mut err) = (0usize, usize::from(foot), 0.0f64);
         for (j, other) in latest.iter().enumerate() {
             let Some(o) = other else { continue };
             if j == own || !usable(o) || reading.stamp_ns.abs_diff(o.stamp_ns) > s.window_ns {
                 continue;
             }
-            let Some(cj) = offset(o, &n, s) else {
+            let Some((cj, foot_j)) = offset(o, &n, s) else {
                 continue;
             };
             let e = (cj - c).abs();
             if e <= s.tolerance {
                 agree += 1;
+                feet += usize::from(foot_j);
                 err += e;
             }
         }
         if agree > 0 {
-            let mean = err / agree as f64;
-            if best.is_none_or(|(b, m, _)| agree > b || (agree == b && mean < m)) {
-                best = Some((agree, mean, Wall { n, c }));
+            let (rank, mean) = ((agree, feet), err / agree as f64);
+            if best.is_none_or(|(b, m, _)| rank > b || (rank == b && mean < m)) {
+                best = Some((rank, mean, Wall { n, c }));
             }
         }
     }
@@ -230,6 +244,15 @@ mod tests {
         assert!((wall.c - 1.49).abs() < 1e-9);
         // Its foot straight ahead of the sensor is kept.
         assert!(!wall.off(Point2::new(1.49, -0.13), &s));
+        // Driving at 0.3 m/s, the other reading was taken 49 ms and 1.5 cm back: the
+        // wall ahead it names lies 1.5 cm nearer, and the wall beside that both name
+        // through their cones' edges (at 0.43 m) lies only 1.2 cm apart. The wall ahead,
+        // which both name through their feet, is still the one (the echo ahead stays).
+        let a = sensor(0.29, -0.13, 15.0, 0.686, 100);
+        let b = sensor(0.29 - 0.3 * 0.049, 0.13, -15.0, 0.686, 51);
+        let wall = explain(7, &a, 0.0, &ring(&[(7, a), (8, b)]), &s).expect("a wall ahead");
+        assert!((wall.n - Vector2::x()).norm() < 1e-9, "{wall:?}");
+        assert!(!wall.off(Point2::new(0.968, -0.029), &s));
         // A person 0.8 m ahead in the corridor: the front sensor's echo names a wall
         // beside the path that the corner sensor, hearing the real one, does not.
         let front = sensor(0.29, -0.13, 15.0, 0.8, 100);
