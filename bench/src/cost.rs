@@ -121,8 +121,7 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         .spawn()
         .context("cyclictest (Debian: apt-get install rt-tests)")?;
     let reference = window(ct.id(), &o);
-    let _ = ct.kill();
-    let _ = ct.wait();
+    stop_cyclictest(&mut ct);
     let reference = reference?;
 
     let mb = |kb: u64| kb as f64 / 1024.0;
@@ -205,4 +204,24 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         .commands
         .push(format!("cyclictest {}", args.join(" ")));
     Ok(section)
+}
+
+/// Stops the reference cyclictest the way it expects, SIGINT, so it removes the
+/// statistics file it keeps in shared memory (`/dev/shm/cyclictest<pid>`); SIGKILL, which
+/// left that file behind on every run, only if it has not exited within 2 s, and then
+/// its file is removed here.
+fn stop_cyclictest(ct: &mut std::process::Child) {
+    let pid = ct.id();
+    // SAFETY: `pid` is our own child's, which has not been waited for, so not reused.
+    unsafe { libc::kill(pid as i32, libc::SIGINT) };
+    let deadline = std::time::Instant::now() + Duration::from_secs(2);
+    while std::time::Instant::now() < deadline {
+        if let Ok(Some(_)) = ct.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = ct.kill();
+    let _ = ct.wait();
+    let _ = std::fs::remove_file(format!("/dev/shm/cyclictest{pid}"));
 }
