@@ -12,10 +12,14 @@
 //! or an interrupt handler that ran for milliseconds), ours (a thread of the process
 //! under test), the harness (the benchmark's own threads) or other (any other task),
 //! naming what ran. `/proc/stat` steal is read over each side and condition, and
-//! around each stall. The benchmark's own threads are pinned to the other CPU
-//! ([`crate::harness`]) for the whole run.
+//! around each stall, and `/proc/interrupts` over each run: the interrupts of each
+//! kind that reached the loops' CPU per second of each side ([`crate::interrupts`]),
+//! whether hapticd draws more timer or IPI traffic there than cyclictest. The
+//! benchmark's own threads are pinned to the other CPU ([`crate::harness`]) for the
+//! whole run.
 
 use crate::Ctx;
+use crate::interrupts::Counts;
 use crate::machine::{Steal, StealSpent};
 use crate::report::{Row, Section, times};
 use crate::scene::{DaemonSettings, Scene};
@@ -314,6 +318,10 @@ struct Side {
     /// Each run's ticks later than 1 ms and the steal of the loops' CPU (ticks of
     /// `/proc/stat`) while it ran, in order.
     runs: Vec<(u64, u64)>,
+    /// The interrupts that reached the loops' CPU while its runs went, and how long
+    /// they went (s, start and stop included).
+    irq: Counts,
+    irq_secs: f64,
 }
 
 impl Side {
@@ -326,6 +334,8 @@ impl Side {
             left_out: 0,
             steal_read: true,
             runs: Vec::new(),
+            irq: Counts::default(),
+            irq_secs: 0.0,
         }
     }
 
@@ -348,7 +358,10 @@ impl Side {
     ) -> Result<String> {
         let capture = start_capture(o, trace);
         let steal = Steal::start(o.cpu);
+        let (irq, began) = (Counts::now(o.cpu), std::time::Instant::now());
         let result = f();
+        self.irq_secs += began.elapsed().as_secs_f64();
+        self.irq.add(&Counts::now(o.cpu).since(&irq));
         let spent = steal.since();
         self.steal.add(&spent);
         if let Some(c) = capture {
@@ -404,6 +417,29 @@ fn round_note(condition: &str, cpu: usize, ours: &Side, reference: &Side) -> Str
         "{condition}, round by round (cyclictest | hapticd: ticks later than 1 ms · steal of \
          CPU {cpu} in ms while it ran): {}",
         rounds.join("; ")
+    )
+}
+
+/// The interrupts that reached the loops' CPU per second of each side's runs: whether
+/// hapticd draws more of them there than cyclictest (issue 11: the local timer, the
+/// function-call and rescheduling IPIs a process's other threads can send).
+fn irq_note(condition: &str, cpu: usize, ours: &Side, reference: &Side) -> String {
+    if ours.irq.0.is_empty() && reference.irq.0.is_empty() {
+        return format!("{condition}: /proc/interrupts could not be read for CPU {cpu}.");
+    }
+    format!(
+        "{condition}, interrupts reaching CPU {cpu} per second while each side ran (`/proc/interrupts`, \
+         hapticd | cyclictest, over {:.0} and {:.0} s, start and stop included; kinds of at least \
+         0.1 a second): {}",
+        ours.irq_secs,
+        reference.irq_secs,
+        crate::interrupts::compare(
+            &ours.irq,
+            ours.irq_secs,
+            &reference.irq,
+            reference.irq_secs,
+            0.1
+        )
     )
 }
 
@@ -870,6 +906,9 @@ pub fn run(ctx: &Ctx, o: Options) -> Result<Section> {
         section
             .notes
             .push(round_note(condition, o.cpu, &ours, &reference));
+        section
+            .notes
+            .push(irq_note(condition, o.cpu, &ours, &reference));
         if traced {
             section.notes.push(format!(
                 "{condition}, the kernel's view (tracefs, deadline `hrtimer_start … mode=ABS` \
@@ -1066,6 +1105,32 @@ mod tests {
         assert!(note.contains("steal of CPU 1"), "{note}");
         assert!(note.contains(&round(1, (19, 6.0), (6, 9.0))), "{note}");
         assert!(note.contains(&round(2, (5, 5.0), (3, 2.0))), "{note}");
+    }
+
+    #[test]
+    fn the_interrupt_note_gives_each_sides_rates_per_second() {
+        let (mut ours, mut reference) = (Side::new(), Side::new());
+        ours.irq.0.insert("Local timer interrupts".into(), 10_716);
+        ours.irq.0.insert("Function call interrupts".into(), 55);
+        ours.irq_secs = 10.0;
+        reference
+            .irq
+            .0
+            .insert("Local timer interrupts".into(), 21_146);
+        reference.irq.0.insert("Function call interrupts".into(), 1);
+        reference.irq_secs = 20.0;
+        let note = irq_note("no added load", 1, &ours, &reference);
+        assert!(
+            note.starts_with("no added load, interrupts reaching CPU 1"),
+            "{note}"
+        );
+        assert!(
+            note.ends_with(
+                "Local timer interrupts 1071.6 | 1057.3; Function call interrupts 5.5 | 0.1"
+            ),
+            "{note}"
+        );
+        assert!(irq_note("x", 1, &Side::new(), &Side::new()).contains("could not be read"));
     }
 
     #[test]

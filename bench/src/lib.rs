@@ -26,6 +26,7 @@ pub mod cost;
 pub mod fuzz;
 pub mod harness;
 pub mod hgrm;
+pub mod interrupts;
 pub mod jitter;
 pub mod latency;
 pub mod machine;
