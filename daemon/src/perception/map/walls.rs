@@ -84,7 +84,8 @@ pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<(f64, 
     let axis = rot * Vector2::x();
     let (cos_a, sin_a) = (s.cos_half_angle, s.sin_half_angle);
     // The foot of the perpendicular when the cone holds it, else the nearer edge.
-    let dn = if axis.dot(n) >= cos_a {
+    let foot = axis.dot(n) >= cos_a;
+    let dn = if foot {
         1.0
     } else {
         let side = if axis.perp(n) >= 0.0 { 1.0 } else { -1.0 };
@@ -95,7 +96,7 @@ pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<(f64, 
     }
     Some((
         n.dot(&reading.pose.translation.vector) + reading.range_m * dn,
-        dn == 1.0,
+        foot,
     ))
 }
 
