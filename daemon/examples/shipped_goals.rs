@@ -2,8 +2,10 @@
 //! up (issue 10): a quicker judge of a perception change than `hapticd course`, which
 //! also runs every reference setup.
 //!
-//! `cargo run -p hapticd --release --example shipped_goals -- [config.toml] [--runs]`
-//! (`--runs`: also every run that misses a goal, with the goals it misses)
+//! `cargo run -p hapticd --release --example shipped_goals -- [config.toml] [--runs] [--dir DIR]`
+//! (`--runs`: also every run that misses a goal, with the goals it misses; `--dir`: the
+//! scenarios of that folder instead of the built-in ones, such as worlds kept aside to
+//! judge a change on worlds it was not made on)
 use hapticd::config::Config;
 use hapticd::sim::scenario::Scenario;
 use hapticd::tools::course::{Setup, goal_misses, goal_of, run_setups};
@@ -12,14 +14,30 @@ use std::collections::BTreeMap;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let runs = args.iter().any(|a| a == "--runs");
-    let config = match args.iter().find(|a| *a != "--runs") {
+    let dir = args
+        .iter()
+        .position(|a| a == "--dir")
+        .and_then(|i| args.get(i + 1))
+        .map(std::path::PathBuf::from);
+    let config = match args
+        .iter()
+        .enumerate()
+        .find(|&(i, a)| a != "--runs" && a != "--dir" && (i == 0 || args[i - 1] != "--dir"))
+        .map(|(_, a)| a)
+    {
         Some(path) => Config::load(std::path::Path::new(path)).expect("config"),
         None => Config::default(),
     };
-    let scenarios: Vec<Scenario> = Scenario::list()
-        .iter()
-        .map(|n| Scenario::builtin(n).expect("scenario"))
-        .collect();
+    let scenarios: Vec<Scenario> = match &dir {
+        Some(d) => Scenario::list_in(d)
+            .iter()
+            .map(|n| Scenario::builtin_in(d, n).expect("scenario"))
+            .collect(),
+        None => Scenario::list()
+            .iter()
+            .map(|n| Scenario::builtin(n).expect("scenario"))
+            .collect(),
+    };
     let rows = run_setups(&config, &scenarios, &[Setup::Shipped], 2).expect("run");
     let mut per_goal: BTreeMap<String, u32> = BTreeMap::new();
     let mut per_scenario: BTreeMap<String, (f64, f64, u32, u32)> = BTreeMap::new();

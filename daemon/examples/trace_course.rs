@@ -2,6 +2,7 @@
 //! and the oracle's force and threat from the true world (SPEC §11.2).
 //!
 //! `cargo run -p hapticd --release --example trace_course -- doorway exact worst_case trim linear [smooth|rough]`
+//! (the scenario: a built-in name, or the path of a scenario file)
 //! (the last: the surfaces, default the scenario's own). With `DUMP_AT=<tick>` it also
 //! prints, at that tick (ms), each sensor's last simulated echo (its reading in inches,
 //! the true range and the echo's path: specular, scatter, second reflection …), each
@@ -37,7 +38,7 @@ fn main() {
         "staircase" => LawKind::Staircase,
         _ => LawKind::Linear,
     };
-    let mut scenario = Scenario::builtin(&arg(0, "doorway")).expect("scenario");
+    let mut scenario = Scenario::resolve(&arg(0, "doorway"), None).expect("scenario");
     match arg(5, "").as_str() {
         "rough" => scenario = scenario.with_surface(hapticd::sim::world::Surface::Rough),
         "smooth" => scenario = scenario.with_surface(hapticd::sim::world::Surface::Smooth),
