@@ -101,7 +101,7 @@ fn every_run_is_scored_and_has_its_free_time() {
         .count();
     assert_eq!(
         (met, shipped.len()),
-        (95, 184),
+        (96, 184),
         "update the README's account"
     );
     // The README gives that count twice: in its status table and in the account.
@@ -120,9 +120,9 @@ fn every_run_is_scored_and_has_its_free_time() {
         .filter(|r| r.collided)
         .map(|r| r.scenario.as_str())
         .collect();
-    let hit_in = ["chair_in_path", "sideways_to_wall"];
+    // Only the smooth wall met sideways, which no cone hears (README).
     assert!(
-        hit.len() == 5 && hit.iter().all(|s| hit_in.contains(s)),
+        hit.len() == 4 && hit.iter().all(|s| *s == "sideways_to_wall"),
         "{hit:?}"
     );
     // Straight down the corridor's middle nothing is in the path; turning in place

@@ -72,6 +72,15 @@ pub struct MapConfig {
     /// it falls into a blind gap; the ghost an echo left far off its axis (a person who
     /// walked on) does not stand before the platform for good.
     pub off_axis_fades: bool,
+    /// Whether an occupied cell is cleared only by free evidence from no farther off its
+    /// sensor's axis than the widest class of the datasheet's beam patterns (within A,
+    /// within B, within `sonar.pattern`, or pattern D's stripe) that an echo raised it
+    /// from. A target heard at an angle is at least that big, and no more is known: a
+    /// quarter-inch dowel heard only within pattern A's 10° is not heard by the 30° free
+    /// cone's wider points, so they say nothing of it. Without it, a thin dowel near the
+    /// edge of the path, once the platform nears it and it leaves every pattern-A cone,
+    /// is cleared by the cones that still cover it and can no longer hear it, and is hit.
+    pub heard_by_size: bool,
     /// Whether an occupied cell is cleared only by looks along about the way it was
     /// heard. A smooth surface echoes only where its normal from the sensor lies in the
     /// beam, so a cone that meets it more obliquely hears nothing and would clear a wall
@@ -125,6 +134,12 @@ pub struct MapConfig {
     /// one of the platform's axes came from that wall: the rest of its arc takes no
     /// occupied evidence and is not judged as unknown points (`perception/map/walls.rs`).
     pub wall_tolerance: f64,
+    /// Whether a reading no wall along the platform's axes explains may be explained by
+    /// a straight wall at any angle that two other recent readings name too, within
+    /// `wall_tolerance` (`perception/map/walls.rs`, `oblique`): two arcs always have
+    /// common tangents, three agree only on a wall that is there (or on walls through
+    /// one small target, which keep it on the arcs).
+    pub oblique_walls: bool,
 }
 
 impl Default for MapConfig {
@@ -144,6 +159,7 @@ impl Default for MapConfig {
             conflict: 4.0,
             big_echoes: true,
             off_axis_fades: true,
+            heard_by_size: true,
             specular: true,
             cross_check: true,
             judge_at_range: true,
@@ -154,6 +170,7 @@ impl Default for MapConfig {
             slide_tolerance: 0.05,
             slide_window: 2.0,
             wall_tolerance: 0.05,
+            oblique_walls: true,
         }
     }
 }

@@ -47,6 +47,16 @@
 //! person walking ahead left beside the path, heard 18° off a front sensor's axis,
 //! no longer holds the platform for good.
 //!
+//! A target heard at some angle off an axis is at least big enough to be heard that far
+//! off, and no more is known of its size (the datasheet's patterns: a quarter-inch
+//! dowel within A's 10°, a 1-inch one within B's 15°, `sonar.pattern`'s cone, and D's
+//! stripe for a board). With `heard_by_size` a cell keeps, in [`HEARD`], the widest of
+//! those classes an echo raised it from since it last held no occupied evidence, and
+//! while it is occupied, free evidence from a wider class of a cone passes it by: that
+//! part of the cone could not have heard it. So a thin dowel near the edge of the
+//! path, which leaves every pattern-A cone as the platform nears it, is not cleared by
+//! the cones that still cover it and cannot hear it.
+//!
 //! An echo whose range has not changed while its sensor travelled `slide_distance`
 //! slides along with the platform: a rough wall beside the path, heard at the edge of
 //! a front sensor's cone. The points of its arc that the sensor was farther from, at
@@ -60,7 +70,9 @@
 //! another sensor's recent reading names too, within `wall_tolerance`. The points of
 //! its arc farther from that wall than the tolerance take none of its occupied
 //! evidence and are not judged as unknown arc points ([`walls`]): in a corridor, the
-//! front sensors' arcs no longer cross the path ahead, standing or driving.
+//! front sensors' arcs no longer cross the path ahead, standing or driving. With
+//! `oblique_walls`, an echo no axis explains may be explained by a wall at any angle
+//! that two other recent readings name too ([`walls::oblique`]).
 //!
 //! A smooth surface echoes only where its normal from the sensor lies in the beam
 //! (SPEC §11.1), so a cone that meets it obliquely hears nothing through it, and its
@@ -184,6 +196,16 @@ const BIG: u32 = 0x80;
 /// An echo from within pattern A's cone clears it, and the cell is kept unobserved.
 const OFF_AXIS: u32 = 0x40;
 
+/// The bits of [`Cell::mark`] that hold the widest class of angle off its sensor's
+/// axis at which an echo raised the cell since it last held no occupied evidence
+/// (`heard_by_size`, [`heard_class`]): the target there is big enough to be heard that far
+/// off an axis, and no more is known of its size. A look from a wider class does not
+/// clear it: a cone that cannot hear a quarter-inch dowel says nothing of one.
+const HEARD: u32 = 0x30;
+const HEARD_SHIFT: u32 = 4;
+/// The sensor's id in [`Cell::mark`] (at most 12).
+const SENSOR_MASK: u32 = 0x0f;
+
 /// [`EvidenceMap::flags`]: the cell's raw log-odds reach the occupied threshold.
 const RAISED: u8 = 1;
 /// [`EvidenceMap::flags`]: the cell is [`BIG`].
@@ -229,7 +251,12 @@ fn key(ix: i32, iy: i32) -> u32 {
 
 impl Cell {
     fn sensor(&self) -> u8 {
-        (self.mark & (OFF_AXIS - 1)) as u8
+        (self.mark & SENSOR_MASK) as u8
+    }
+
+    /// The widest [`heard_class`] class an echo raised the cell from.
+    fn heard(&self) -> u8 {
+        ((self.mark & HEARD) >> HEARD_SHIFT) as u8
     }
 
     /// The log-odds decayed as seen in `look`: a [`BIG`] or [`OFF_AXIS`] cell at the
@@ -340,6 +367,13 @@ struct Params {
     /// Pattern D's γ at pattern A's half-angle, with `off_axis_fades` (−∞ without):
     /// an echo from a point of a higher γ was heard within pattern A's cone.
     near_gamma: f64,
+    /// The γ of the echo's arc (pattern D's) and of the free cone's arc at the edges of
+    /// patterns A and B ([`heard_class`]); with `heard_by_size` off, the free cone's are −∞,
+    /// so every free point is of the narrowest class and clears any cell.
+    heard_echo: [f64; 2],
+    heard_free: [f64; 2],
+    /// The class of the wide stripe's free points: 3, or 0 with `heard_by_size` off.
+    heard_stripe: u8,
     /// How far (in 256ths of a turn) a look may be from the way an occupied cell was
     /// heard for its free evidence to count there; 255 for every look.
     specular: u8,
@@ -402,6 +436,18 @@ impl Params {
                 let u = s.half_angle(s.pattern) / s.half_angle_d_deg.to_radians();
                 1.0 - u * u
             },
+            heard_echo: {
+                let g = |deg: f64| 1.0 - (deg / s.half_angle_d_deg).powi(2);
+                [g(s.half_angle_a_deg), g(s.half_angle_b_deg)]
+            },
+            heard_free: if m.heard_by_size {
+                let c = s.half_angle(s.pattern).to_degrees();
+                let g = |deg: f64| 1.0 - (deg / c).powi(2);
+                [g(s.half_angle_a_deg), g(s.half_angle_b_deg)]
+            } else {
+                [f64::NEG_INFINITY; 2]
+            },
+            heard_stripe: if m.heard_by_size { 3 } else { 0 },
             near_gamma: if m.off_axis_fades {
                 let u = s.half_angle_a_deg / s.half_angle_d_deg;
                 1.0 - u * u
@@ -433,6 +479,7 @@ impl Params {
                 window_ns: crate::time::secs_to_ns(config.perception.stale_after),
                 min_range: s.min_range,
                 reliable_range: m.reliable_range.min(s.max_range),
+                oblique: m.oblique_walls,
             },
         }
     }
@@ -569,6 +616,9 @@ struct RingCell {
     near: bool,
     /// The direction the sensor looks at the point along ([`FACING_SHIFT`]).
     facing: u8,
+    /// The point's class of angle off the sensor's axis ([`heard_class`]): on the band
+    /// what the cell's [`HEARD`] widens to, inside the cone the widest it may clear.
+    class: u8,
 }
 
 /// How a point on a reading's band takes its evidence.
@@ -615,6 +665,24 @@ impl Conflict {
             }
             Self::Power(k) => ratio.powf(k),
         }
+    }
+}
+
+/// The classes of angle off a sensor's axis by the MB1000's beam patterns (datasheet):
+/// 0 within pattern A's cone (a quarter-inch dowel is heard there), 1 within B's, 2
+/// within the free cone's (`sonar.pattern`), 3 in the wide stripe beyond it. A point
+/// of an arc of γ `gamma` is of the class of the first of `edges` (the γ of A's and
+/// B's edges on that arc) it reaches, else `beyond`.
+#[inline(always)]
+fn heard_class(gamma: f64, edges: [f64; 2], stripe_gamma: f64) -> u8 {
+    if gamma >= edges[0] {
+        0
+    } else if gamma >= edges[1] {
+        1
+    } else if gamma >= stripe_gamma {
+        2
+    } else {
+        3
     }
 }
 
@@ -811,6 +879,11 @@ fn add_band(
                     } else {
                         OFF_AXIS
                     }
+                    | u32::from(if decayed > 0.0 && held.heard() > point.class {
+                        held.heard()
+                    } else {
+                        point.class
+                    }) << HEARD_SHIFT
             } else {
                 held.mark & KEPT
             };
@@ -866,7 +939,7 @@ fn find_free<const STRIPE: bool>(
     (rho, w): (f64, f64),
     pose: &Isometry2<f64>,
     grid: &Sweep,
-    (flags, edge_gamma): (&[u8], f64),
+    (flags, edge_gamma, heard): (&[u8], f64, ([f64; 2], u8)),
     ring: &mut Vec<RingCell>,
 ) {
     // The points that carry evidence: in the free cone every point of positive
@@ -900,6 +973,11 @@ fn find_free<const STRIPE: bool>(
             near: true,
             // Found only where it is needed, by [`add_free`].
             facing: 0,
+            class: if STRIPE {
+                heard.1
+            } else {
+                heard_class(point.gamma, heard.0, f64::NEG_INFINITY)
+            },
         };
         // SAFETY: at most one cell per point, so `found` < `arc.len()`, the room's
         // length.
@@ -933,8 +1011,9 @@ fn add_free(
         // there would not have echoed, so this look says nothing of it. (The look's
         // facing is found only here: few free points meet an occupied cell.)
         if decayed >= p.occupied_threshold
-            && p.specular < u8::MAX
-            && apart(facing_of(point.key, from), held.mark) > p.specular
+            && (point.class > held.heard()
+                || p.specular < u8::MAX
+                    && apart(facing_of(point.key, from), held.mark) > p.specular)
         {
             return None;
         }
@@ -1009,6 +1088,8 @@ pub struct EvidenceMap {
     tracks: Box<[slide::Track; MAX_SENSORS_IN_RING]>,
     /// The wall that explains each sensor's latest reading, if one does ([`walls`]).
     walls: [Option<walls::Wall>; MAX_SENSORS_IN_RING],
+    /// The walls each sensor's latest reading names at any angle ([`walls::oblique`]).
+    profiles: Box<walls::Profiles>,
     newest_ns: u64,
     /// The free sweeps put off by [`Self::insert_deferred`], oldest first: the first
     /// `n_unswept` are waiting (the rest are stale).
@@ -1044,6 +1125,7 @@ impl EvidenceMap {
             latest: [None; MAX_SENSORS_IN_RING],
             tracks: Box::new([slide::Track::default(); MAX_SENSORS_IN_RING]),
             walls: [None; MAX_SENSORS_IN_RING],
+            profiles: Box::default(),
             newest_ns: 0,
             unswept: [Unswept {
                 rho: 0.0,
@@ -1254,7 +1336,9 @@ impl EvidenceMap {
         self.latest[slot] = Some(placed);
         self.newest_ns = self.newest_ns.max(stamp_ns);
         let sliding = self.tracks[slot].take(placed, &p.slide);
-        let wall = walls::explain(slot, &placed, heading, &self.latest, &p.walls);
+        self.profiles.take(slot, &placed, &p.walls);
+        let wall = walls::explain(slot, &placed, heading, &self.latest, &p.walls)
+            .or_else(|| walls::oblique(slot, &placed, &self.latest, &self.profiles, &p.walls));
         self.walls[slot] = wall;
         self.tag = (self.tag + 1) & TAG_MASK;
         if self.tag == 0 {
@@ -1341,6 +1425,7 @@ impl EvidenceMap {
                         wide: p.big_echoes && point.gamma < p.stripe_gamma,
                         near: point.gamma >= p.near_gamma,
                         facing: point_facing,
+                        class: heard_class(point.gamma, p.heard_echo, p.stripe_gamma),
                     });
                 }
             }
@@ -1422,7 +1507,7 @@ impl EvidenceMap {
                     (rho, w),
                     &u.pose,
                     &grid,
-                    (&self.flags, p.stripe_gamma),
+                    (&self.flags, p.stripe_gamma, (p.heard_free, p.heard_stripe)),
                     &mut ring,
                 );
                 if p.big_echoes {
@@ -1440,7 +1525,7 @@ impl EvidenceMap {
                             (rho, w),
                             &u.pose,
                             &grid,
-                            (&self.flags, p.stripe_gamma),
+                            (&self.flags, p.stripe_gamma, (p.heard_free, p.heard_stripe)),
                             &mut ring,
                         );
                     }
@@ -2427,6 +2512,97 @@ mod tests {
         hear_post(&mut m);
         m.reconfigure(&keep_all);
         assert_eq!(mark(&m, ghost) & super::OFF_AXIS, 0);
+    }
+
+    /// The post of [`hear_post`] (on sensor 1's axis at 1.02 m, heard within pattern A)
+    /// at 1 s, after five clear readings, 500 to 900 ms, of sensor 2 at the origin turned
+    /// `deg` (none: looking away, its cone far from the post).
+    fn post_after_clear_looks(config: &Config, deg: Option<f64>) -> f32 {
+        let mut m = EvidenceMap::new(config);
+        hear_post(&mut m);
+        assert_eq!(heard_of(&m, polar(Point2::origin(), 0.0, 1.02, 0.0)), 0);
+        match deg {
+            Some(d) => hear_turned(&mut m, d, 5.0, 500),
+            None => look_away(&mut m, 500 * MS, 900 * MS),
+        }
+        m.log_odds(polar(Point2::origin(), 0.0, 1.02, 0.0), 1_000 * MS)
+    }
+
+    /// The [`super::HEARD`] class of the cell at `p`.
+    fn heard_of(m: &EvidenceMap, p: Point2<f64>) -> u32 {
+        (mark(m, p) & super::HEARD) >> super::HEARD_SHIFT
+    }
+
+    #[test]
+    fn a_post_heard_only_near_an_axis_is_not_cleared_by_wider_looks_and_a_look_within_its_class_clears_it()
+     {
+        let config = Config::default();
+        assert!(config.perception.map.heard_by_size);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        let (a, b, c) = (
+            config.sonar.half_angle_a_deg,
+            config.sonar.half_angle_b_deg,
+            config.sonar.half_angle_c_deg,
+        );
+        let untouched = post_after_clear_looks(&config, None);
+        assert!(untouched >= occupied, "{untouched}");
+        // Looks that have the post between pattern B's edge and the free cone's: a
+        // quarter-inch dowel is not heard there, so they say nothing of it, and it is
+        // exactly as if no cone had covered it.
+        let wide = (b + c) / 2.0;
+        let after = post_after_clear_looks(&config, Some(wide));
+        assert!(
+            (after - untouched).abs() < 1e-6,
+            "{after} against {untouched}"
+        );
+        // Within pattern B's cone too, as the post was only heard within A's.
+        let after = post_after_clear_looks(&config, Some((a + b) / 2.0));
+        assert!(
+            (after - untouched).abs() < 1e-6,
+            "{after} against {untouched}"
+        );
+        // A look that has it within pattern A's cone would have heard it: cleared.
+        let after = post_after_clear_looks(&config, Some(a / 2.0));
+        assert!(after < occupied, "{after}");
+        // Without the rule, the wide looks take evidence away as any look does.
+        let mut off = config.clone();
+        off.perception.map.heard_by_size = false;
+        let after = post_after_clear_looks(&off, Some(wide));
+        assert!(after < untouched - 1.0, "{after} against {untouched}");
+    }
+
+    #[test]
+    fn a_cell_heard_far_off_an_axis_is_cleared_by_a_look_of_that_class() {
+        let config = Config::default();
+        let (b, c) = (config.sonar.half_angle_b_deg, config.sonar.half_angle_c_deg);
+        let occupied = config.perception.map.occupied_threshold as f32;
+        // Sensor 2 turned −20° hears something at 1.02 m: its arc's point on +x, 20° off
+        // its axis, is of the free cone's class (beyond pattern B, within `sonar.pattern`).
+        let off = (b + c) / 2.0;
+        let q = polar(Point2::origin(), 0.0, 1.02, 0.0);
+        let mut m = EvidenceMap::new(&config);
+        hear_turned(&mut m, -off, 1.02, 0);
+        assert_eq!(heard_of(&m, q), 2);
+        let heard = m.log_odds(q, 400 * MS);
+        assert!(heard >= occupied, "{heard}");
+        // A later echo on sensor 1's axis from the same place widens nothing: the cell
+        // keeps the widest class it was heard from.
+        m.insert(
+            1,
+            1.02,
+            450 * MS,
+            &Isometry2::identity(),
+            Point2::origin(),
+            0.0,
+        );
+        assert_eq!(heard_of(&m, q), 2);
+        // Clear looks that have it as far off their axis clear it.
+        let turned = Isometry2::new(nalgebra::Vector2::zeros(), (-off - 2.0).to_radians());
+        for k in 0..8 {
+            m.insert(3, 5.0, (500 + k * 100) * MS, &turned, Point2::origin(), 0.0);
+        }
+        let after = m.log_odds(q, 1_300 * MS);
+        assert!(after < occupied, "{after}");
     }
 
     #[test]

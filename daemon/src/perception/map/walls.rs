@@ -19,10 +19,15 @@
 //! evidence and is not judged as an unknown point of the arc. The free evidence inside
 //! the range is unchanged.
 //!
-//! The normals tried are the platform's four axes: walls beside the path, ahead and
-//! behind it, as in corridors, rooms and doorways the platform drives along or
-//! towards. A wall met at another angle is explained by none of them and is judged as
-//! before, by the arcs alone.
+//! The normals tried first are the platform's four axes: walls beside the path, ahead
+//! and behind it, as in corridors, rooms and doorways the platform drives along or
+//! towards; one other reading that agrees is enough there. A reading none of them
+//! explains may be explained by a wall at any angle ([`oblique`], with
+//! `perception.map.oblique_walls`): there one other reading proves nothing, since two
+//! arcs always have common tangents, and two others must agree. Turned round, a
+//! reading's wall at each normal is its arc's support: the farthest point of the arc
+//! along the normal, which is what [`offset`] finds, so a common tangent of two
+//! readings is where the two support functions cross.
 //!
 //! What it gives up: an obstacle hidden at the wall's range, in the part of the arc the
 //! wall explains away, is not raised by this sensor until it is nearer than the wall
@@ -55,6 +60,9 @@ pub struct Settings {
     pub min_range: f64,
     /// A reading at or beyond this range saw nothing and names no wall (m).
     pub reliable_range: f64,
+    /// Walls at any angle too, each named by three readings at least
+    /// (`perception.map.oblique_walls`, [`oblique`]).
+    pub oblique: bool,
 }
 
 /// A straight wall: the points `q` with `n·q = c`, `n` a unit vector (odometry frame).
@@ -121,12 +129,11 @@ pub fn explain(
     latest: &[Option<Placed>],
     s: &Settings,
 ) -> Option<Wall> {
-    let usable = |r: &Placed| r.range_m > s.min_range && r.range_m < s.reliable_range;
-    if s.tolerance.is_nan() || s.tolerance <= 0.0 || !usable(reading) {
+    if s.tolerance.is_nan() || s.tolerance <= 0.0 || !usable(reading, s) {
         return None;
     }
     let (cos_h, sin_h) = (heading.cos(), heading.sin());
-    let mut best: Option<((usize, usize), f64, Wall)> = None;
+    let mut best = None;
     // Ahead, to the left, behind and to the right.
     for n in [
         (cos_h, sin_h),
@@ -136,30 +143,179 @@ pub fn explain(
     ]
     .map(|(x, y)| Vector2::new(x, y))
     {
-        let Some((c, foot)) = offset(reading, &n, s) else {
+        keep_better(
+            &mut best,
+            rank(reading, &n, others(own, reading, latest, s), 1, s),
+        );
+    }
+    best.map(|(_, _, w)| w)
+}
+
+/// Whether a reading can name a wall: neither clipped at the floor nor blind.
+fn usable(r: &Placed, s: &Settings) -> bool {
+    r.range_m > s.min_range && r.range_m < s.reliable_range
+}
+
+/// The readings of `latest` but sensor slot `own`'s that may name the same wall as
+/// `reading`: usable, and within the window of it.
+fn others<'a>(
+    own: usize,
+    reading: &'a Placed,
+    latest: &'a [Option<Placed>],
+    s: &'a Settings,
+) -> impl Iterator<Item = (usize, &'a Placed)> + 'a {
+    latest.iter().enumerate().filter_map(move |(j, o)| {
+        let o = o.as_ref()?;
+        (j != own && usable(o, s) && reading.stamp_ns.abs_diff(o.stamp_ns) <= s.window_ns)
+            .then_some((j, o))
+    })
+}
+
+/// A candidate wall: how many other readings name it and through how many feet (its
+/// own included), their mean difference from it, and the wall.
+type Ranked = ((usize, usize), f64, Wall);
+
+/// The wall along `n` that `reading` names, with how many of `others` name it too, at
+/// least `at_least`, and through how many feet, and their mean difference from it.
+fn rank<'a>(
+    reading: &Placed,
+    n: &Vector2<f64>,
+    others: impl Iterator<Item = (usize, &'a Placed)>,
+    at_least: usize,
+    s: &Settings,
+) -> Option<Ranked> {
+    let (c, foot) = offset(reading, n, s)?;
+    let (mut agree, mut feet, mut err) = (0usize, usize::from(foot), 0.0f64);
+    for (_, o) in others {
+        let Some((co, foot_o)) = offset(o, n, s) else {
             continue;
         };
-        let (mut agree, mut feet, mut err) = (0usize, usize::from(foot), 0.0f64);
-        for (j, other) in latest.iter().enumerate() {
-            let Some(o) = other else { continue };
-            if j == own || !usable(o) || reading.stamp_ns.abs_diff(o.stamp_ns) > s.window_ns {
-                continue;
-            }
-            let Some((cj, foot_j)) = offset(o, &n, s) else {
-                continue;
-            };
-            let e = (cj - c).abs();
-            if e <= s.tolerance {
-                agree += 1;
-                feet += usize::from(foot_j);
-                err += e;
-            }
+        let e = (co - c).abs();
+        if e <= s.tolerance {
+            agree += 1;
+            feet += usize::from(foot_o);
+            err += e;
         }
-        if agree > 0 {
-            let (rank, mean) = ((agree, feet), err / agree as f64);
-            if best.is_none_or(|(b, m, _)| rank > b || (rank == b && mean < m)) {
-                best = Some((rank, mean, Wall { n, c }));
+    }
+    (agree >= at_least.max(1)).then(|| ((agree, feet), err / agree as f64, Wall { n: *n, c }))
+}
+
+/// Keeps in `best` the better of it and `candidate`: more readings and feet, then the
+/// closer agreement.
+fn keep_better(best: &mut Option<Ranked>, candidate: Option<Ranked>) {
+    if let Some((rank, mean, wall)) = candidate
+        && best.is_none_or(|(b, m, _)| rank > b || (rank == b && mean < m))
+    {
+        *best = Some((rank, mean, wall));
+    }
+}
+
+/// Normals on the grid of [`Profiles`], a whole turn.
+pub const GRID: usize = 64;
+
+/// The grid's normals, (cos, sin) of `2πk / GRID`.
+fn grid_normal(k: usize) -> (f64, f64) {
+    let t = std::f64::consts::TAU * k as f64 / GRID as f64;
+    (t.cos(), t.sin())
+}
+
+/// Each sensor's latest reading as the walls it names, for [`oblique`]: at each normal
+/// `n` of a grid of [`GRID`] a turn, the wall's offset less `n·s`, `s` the sensor's
+/// position (`range × (n·d)`, `d` the direction of its cone most nearly along `n`, as
+/// [`offset`] finds it), or NaN where no direction meets such a wall squarely enough.
+/// Apart from the position, so two readings' walls differ by `n·(s_i − s_j)` plus
+/// their profiles' difference: smooth in the normal's angle between the grid's points.
+#[derive(Debug, Clone)]
+pub struct Profiles {
+    normals: [(f64, f64); GRID],
+    of: [[f64; GRID]; super::MAX_SENSORS_IN_RING],
+}
+
+impl Default for Profiles {
+    fn default() -> Self {
+        Self {
+            normals: std::array::from_fn(grid_normal),
+            of: [[f64::NAN; GRID]; super::MAX_SENSORS_IN_RING],
+        }
+    }
+}
+
+impl Profiles {
+    /// Takes `reading` as sensor slot `slot`'s latest.
+    pub fn take(&mut self, slot: usize, reading: &Placed, s: &Settings) {
+        let Some(g) = self.of.get_mut(slot) else {
+            return;
+        };
+        let (ca, sa) = (reading.pose.rotation.re, reading.pose.rotation.im);
+        for (g, &(cn, sn)) in g.iter_mut().zip(&self.normals) {
+            // cos and |sin| of the angle from the axis to the normal.
+            let (cd, sd) = (cn * ca + sn * sa, (sn * ca - cn * sa).abs());
+            let dn = if cd >= s.cos_half_angle {
+                1.0
+            } else {
+                // The nearer edge, at the half-angle from the axis.
+                cd * s.cos_half_angle + sd * s.sin_half_angle
+            };
+            *g = if dn < MIN_COS {
+                f64::NAN
+            } else {
+                reading.range_m * dn
+            };
+        }
+    }
+}
+
+/// A wall met at any angle that explains `reading`, the latest of sensor slot `own`,
+/// when none along the platform's axes does ([`explain`]): a straight wall that two
+/// other recent readings in `latest` name too, within the tolerance. Of those, as
+/// [`explain`] ranks them: the most readings, then the most feet, then the closest.
+///
+/// Two readings alone always name a common wall: two arcs have common tangents, and a
+/// wall tangent to both explains both. A third one agrees with them only when a wall is
+/// there, or when the three echoes came from one small target, whose walls through it
+/// keep it on the arcs (the rule then keeps the part of each arc near the target: the
+/// triangulation of the three). The common tangents of `reading` and each other one are
+/// found on the grid of `profiles` (where their walls' difference changes sign, between
+/// two of its normals by linear interpolation); each is then put to the others.
+pub fn oblique(
+    own: usize,
+    reading: &Placed,
+    latest: &[Option<Placed>],
+    profiles: &Profiles,
+    s: &Settings,
+) -> Option<Wall> {
+    if !s.oblique || s.tolerance.is_nan() || s.tolerance <= 0.0 || !usable(reading, s) {
+        return None;
+    }
+    let mine = profiles.of.get(own)?;
+    let at = reading.pose.translation.vector;
+    let mut best = None;
+    for (j, o) in others(own, reading, latest, s) {
+        let Some(g) = profiles.of.get(j) else {
+            continue;
+        };
+        // Reading `o`'s wall less this one's at grid normal `k` (NaN where either
+        // names none).
+        let d = o.pose.translation.vector - at;
+        let diff = |k: usize| {
+            let (cn, sn) = profiles.normals[k];
+            cn * d.x + sn * d.y + g[k] - mine[k]
+        };
+        let mut prev = diff(GRID - 1);
+        for k in 0..GRID {
+            let here = diff(k);
+            // A sign change between two walls both named (NaN compares false).
+            if (prev < 0.0 && here >= 0.0) || (prev >= 0.0 && here < 0.0) {
+                let (c0, s0) = profiles.normals[(k + GRID - 1) % GRID];
+                let (c1, s1) = profiles.normals[k];
+                let f = prev / (prev - here);
+                let n = Vector2::new(c0 + f * (c1 - c0), s0 + f * (s1 - s0)).normalize();
+                keep_better(
+                    &mut best,
+                    rank(reading, &n, others(own, reading, latest, s), 2, s),
+                );
             }
+            prev = here;
         }
     }
     best.map(|(_, _, w)| w)
@@ -180,6 +336,7 @@ mod tests {
             window_ns: 500 * MS,
             min_range: 0.1524,
             reliable_range: 4.0,
+            oblique: true,
         }
     }
 
@@ -287,6 +444,139 @@ mod tests {
                 ..corner
             });
             assert_eq!(explain(7, &front, 0.0, &latest, &s), None, "{r}");
+        }
+    }
+
+    /// What a sensor at `(x, y)` facing `deg` reads of the rough wall of the points `q`
+    /// with `n·q = c` (`n` a unit vector pointing away from the sensor): the range to its
+    /// nearest point inside the 40° cone, the cone swept in hundredths of a degree.
+    fn rough_at(x: f64, y: f64, deg: f64, n: Vector2<f64>, c: f64) -> f64 {
+        let s = Vector2::new(x, y);
+        (-4000..=4000)
+            .map(|k| {
+                let a = (deg + f64::from(k) / 100.0).to_radians();
+                let nd = n.dot(&Vector2::new(a.cos(), a.sin()));
+                if nd > 1e-9 {
+                    (c - n.dot(&s)) / nd
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The platform's four front sensors (slots 6 to 9: x, y, heading) reading, at
+    /// 100, 90, 80 and 70 ms, what `range` gives each.
+    fn front_ring(range: impl Fn(f64, f64, f64) -> f64) -> [Option<Placed>; 12] {
+        let poses = [
+            (0.29, 0.28, 30.0),
+            (0.29, -0.13, 15.0),
+            (0.29, 0.13, -15.0),
+            (0.29, -0.28, -30.0),
+        ];
+        let mut latest = [None; 12];
+        for (i, &(x, y, deg)) in poses.iter().enumerate() {
+            latest[6 + i] = Some(sensor(x, y, deg, range(x, y, deg), 100 - 10 * i as u64));
+        }
+        latest
+    }
+
+    fn profiles_of(latest: &[Option<Placed>; 12], s: &Settings) -> Profiles {
+        let mut profiles = Profiles::default();
+        for (slot, r) in latest.iter().enumerate() {
+            if let Some(r) = r {
+                profiles.take(slot, r, s);
+            }
+        }
+        profiles
+    }
+
+    #[test]
+    fn a_rough_wall_at_thirty_degrees_that_three_readings_name_explains_each_and_two_do_not() {
+        let s = settings();
+        // The wall through (2, 0) running at 30° to the path, the platform at the origin
+        // heading along +x: its normal away from the platform is at −60°.
+        let n = Vector2::new(30f64.to_radians().sin(), -(30f64.to_radians().cos()));
+        let c = n.dot(&Vector2::new(2.0, 0.0));
+        let latest = front_ring(|x, y, deg| rough_at(x, y, deg, n, c));
+        let profiles = profiles_of(&latest, &s);
+        let own = 7;
+        let front = latest[own].expect("read");
+        // No axis of the platform explains it.
+        assert_eq!(explain(own, &front, 0.0, &latest, &s), None);
+        let wall = oblique(own, &front, &latest, &profiles, &s).expect("the wall explains it");
+        let angle = wall.n.y.atan2(wall.n.x).to_degrees();
+        assert!((angle + 60.0).abs() < 0.5, "{angle}");
+        assert!((wall.c - c).abs() < 0.01, "{} against {c}", wall.c);
+        // The echo came from the cone's edge nearest the wall's normal; the arc's middle,
+        // ahead in the path, is not where it came from.
+        let at = |deg: f64| {
+            let a: f64 = deg.to_radians();
+            front.pose * Point2::new(front.range_m * a.cos(), front.range_m * a.sin())
+        };
+        assert!(!wall.off(at(-40.0), &s));
+        assert!(wall.off(at(0.0), &s));
+        // Two readings always have common tangents: they alone explain nothing.
+        let mut two = [None; 12];
+        two[6] = latest[6];
+        two[7] = latest[7];
+        assert_eq!(oblique(own, &front, &two, &profiles_of(&two, &s), &s), None);
+        // Nor does the rule when it is off.
+        let off = Settings {
+            oblique: false,
+            ..s
+        };
+        assert_eq!(oblique(own, &front, &latest, &profiles, &off), None);
+    }
+
+    #[test]
+    fn a_small_post_that_three_readings_hear_stays_on_whatever_wall_they_name() {
+        let s = settings();
+        // A post 1.5 m ahead, a little to the left: each sensor reads the range to it.
+        let post = Point2::new(1.8, 0.1);
+        let latest = front_ring(|x, y, _| (post - Point2::new(x, y)).norm());
+        let profiles = profiles_of(&latest, &s);
+        let mut named = 0;
+        for own in 6..10 {
+            let r = latest[own].expect("read");
+            if let Some(wall) = explain(own, &r, 0.0, &latest, &s)
+                .or_else(|| oblique(own, &r, &latest, &profiles, &s))
+            {
+                named += 1;
+                assert!(!wall.off(post, &s), "sensor slot {own}: {wall:?}");
+            }
+        }
+        // They do name walls: facing the platform, through the post.
+        assert!(named > 0);
+    }
+
+    #[test]
+    fn the_profiles_are_the_offsets_less_the_sensors_position() {
+        let s = settings();
+        let readings = [
+            sensor(0.29, 0.28, 30.0, 1.3, 0),
+            sensor(-3.2, 7.5, 171.0, 0.4, 0),
+            sensor(12.0, -4.0, -97.5, 3.9, 0),
+        ];
+        let mut profiles = Profiles::default();
+        for (slot, r) in readings.iter().enumerate() {
+            profiles.take(slot, r, &s);
+            let mut named = 0;
+            for k in 0..GRID {
+                let (cn, sn) = profiles.normals[k];
+                let n = Vector2::new(cn, sn);
+                let g = profiles.of[slot][k];
+                match offset(r, &n, &s) {
+                    Some((c, _)) => {
+                        named += 1;
+                        let from_profile = g + n.dot(&r.pose.translation.vector);
+                        assert!((from_profile - c).abs() < 1e-9, "slot {slot} normal {k}");
+                    }
+                    None => assert!(g.is_nan(), "slot {slot} normal {k}: {g}"),
+                }
+            }
+            // The cone's half-angle plus the grazing limit, on each side of the axis.
+            assert!(named > GRID / 2 && named < GRID, "{named}");
         }
     }
 }
