@@ -167,7 +167,7 @@ use arcs::{Arcs, Evidence, SweepPoint};
 use decay::{Decay, Look};
 use nalgebra::{Isometry2, Point2};
 
-/// [`Cell::mark`]'s low byte: the sensor, [`OFF_AXIS`] and [`BIG`].
+/// [`Cell::mark`]'s low byte: the sensor, [`HEARD`], [`OFF_AXIS`] and [`BIG`].
 const SENSOR_BITS: u32 = 8;
 /// The reading tags run over the 16 bits of [`Cell::mark`] above its two low bytes
 /// (the sensor's and the facing's, [`FACING_SHIFT`]); when they wrap, every cell's tag
@@ -178,7 +178,8 @@ const TAG_MASK: u32 = u32::MAX >> TAG_SHIFT;
 /// [`Cell::mark`]'s second byte: the direction, in 256ths of a turn of the odometry
 /// frame, along which the reading that last raised the cell looked at it.
 const FACING_SHIFT: u32 = SENSOR_BITS;
-/// The sensor, [`BIG`] and the facing: what a reading's free evidence keeps of a mark.
+/// The low two bytes (the sensor, [`HEARD`], [`OFF_AXIS`], [`BIG`] and the facing): what
+/// a reading's free evidence keeps of a mark.
 const KEPT: u32 = (1 << TAG_SHIFT) - 1;
 /// 256ths of a turn per radian.
 const FACING_PER_RADIAN: f64 = 256.0 / std::f64::consts::TAU;
@@ -228,7 +229,7 @@ struct Cell {
     /// The tag of the reading that last touched the cell (so one reading counts once
     /// per cell) in the high 16 bits ([`TAG_SHIFT`]); the facing of the look that last
     /// raised it in bits 8–15 ([`FACING_SHIFT`]); the sensor whose reading last raised
-    /// it (bits 0–5), [`OFF_AXIS`] (bit 6) and [`BIG`] (bit 7).
+    /// it (bits 0–3), [`HEARD`] (bits 4–5), [`OFF_AXIS`] (bit 6) and [`BIG`] (bit 7).
     mark: u32,
 }
 
