@@ -880,8 +880,8 @@ fn add_band(
                     } else {
                         OFF_AXIS
                     }
-                    | u32::from(if decayed > 0.0 && held.heard() > point.class {
-                        held.heard()
+                    | u32::from(if decayed > 0.0 {
+                        held.heard().max(point.class)
                     } else {
                         point.class
                     }) << HEARD_SHIFT

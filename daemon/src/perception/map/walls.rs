@@ -88,6 +88,17 @@ impl Wall {
 /// than the cone's edge. None when no direction of the cone meets such a wall squarely
 /// enough ([`MIN_COS`]).
 pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<(f64, bool)> {
+    let (dn, foot) = squareness(reading, n, s)?;
+    Some((
+        n.dot(&reading.pose.translation.vector) + reading.range_m * dn,
+        foot,
+    ))
+}
+
+/// How squarely the direction of `reading`'s cone most nearly along `n` meets a wall of
+/// normal `n` (their cosine), and whether that direction is the foot of the
+/// perpendicular rather than the cone's edge; None below [`MIN_COS`].
+fn squareness(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<(f64, bool)> {
     let rot = reading.pose.rotation;
     let axis = rot * Vector2::x();
     let (cos_a, sin_a) = (s.cos_half_angle, s.sin_half_angle);
@@ -99,13 +110,7 @@ pub fn offset(reading: &Placed, n: &Vector2<f64>, s: &Settings) -> Option<(f64, 
         let side = if axis.perp(n) >= 0.0 { 1.0 } else { -1.0 };
         (rot * Vector2::new(cos_a, side * sin_a)).dot(n)
     };
-    if dn < MIN_COS {
-        return None;
-    }
-    Some((
-        n.dot(&reading.pose.translation.vector) + reading.range_m * dn,
-        foot,
-    ))
+    (dn >= MIN_COS).then_some((dn, foot))
 }
 
 /// The wall that explains `reading`, the latest of sensor slot `own`, with the
@@ -176,7 +181,7 @@ fn others<'a>(
 type Ranked = ((usize, usize), f64, Wall);
 
 /// The wall along `n` that `reading` names, with how many of `others` name it too, at
-/// least `at_least`, and through how many feet, and their mean difference from it.
+/// least `at_least` (≥ 1), and through how many feet, and their mean difference from it.
 fn rank<'a>(
     reading: &Placed,
     n: &Vector2<f64>,
@@ -197,7 +202,7 @@ fn rank<'a>(
             err += e;
         }
     }
-    (agree >= at_least.max(1)).then(|| ((agree, feet), err / agree as f64, Wall { n: *n, c }))
+    (agree >= at_least).then(|| ((agree, feet), err / agree as f64, Wall { n: *n, c }))
 }
 
 /// Keeps in `best` the better of it and `candidate`: more readings and feet, then the
@@ -246,21 +251,9 @@ impl Profiles {
         let Some(g) = self.of.get_mut(slot) else {
             return;
         };
-        let (ca, sa) = (reading.pose.rotation.re, reading.pose.rotation.im);
         for (g, &(cn, sn)) in g.iter_mut().zip(&self.normals) {
-            // cos and |sin| of the angle from the axis to the normal.
-            let (cd, sd) = (cn * ca + sn * sa, (sn * ca - cn * sa).abs());
-            let dn = if cd >= s.cos_half_angle {
-                1.0
-            } else {
-                // The nearer edge, at the half-angle from the axis.
-                cd * s.cos_half_angle + sd * s.sin_half_angle
-            };
-            *g = if dn < MIN_COS {
-                f64::NAN
-            } else {
-                reading.range_m * dn
-            };
+            *g = squareness(reading, &Vector2::new(cn, sn), s)
+                .map_or(f64::NAN, |(dn, _)| reading.range_m * dn);
         }
     }
 }
